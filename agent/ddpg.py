@@ -52,6 +52,14 @@ sooner but their final policies fail more often from 70 km/h; random starts cost
 a gain over six seeds. Every final-policy failure of these three is from 70 km/h: braking harder than
 0.55 g, or taking over 5 s, to get under the limit.
 
+The discount on a recovered reward. GIRL's ω makes the expert optimal at GIRL's γ (0.995); at Table I's
+0.99 the default run's comfort-dominated ω ≈ (0.018, 0, 0.982) is best served by rolling past the line
+without braking (return −1.81 against the expert's −1.88 from 60 km/h), and DDPG learns exactly that.
+`bench/ddpg_exploration.py --reward runs/default/girl.json` (`bench/ddpg_girl_reward.md`, 3 seeds): at
+γ = 0.99 no seed solves in 300 episodes (final policies 1/12), at γ = 0.995 all do (episodes 97, 117,
+167; 9/12, every failure from 70 km/h: that ω puts no weight on the limit, so nothing asks the policy to
+slow down to it). So `make train` trains DDPG at GIRL's γ; `[ddpg] gamma = 0.99` is Table I's.
+
 Hyperparameters: Table I's γ and learning rates; the rest is ours and documented field by field in
 `DDPGConfig`. Determinism: one env in this process, every episode reset with a seed derived from the
 config's, numpy generators spawned from it, torch on one thread, so a seed and a config give one log,
@@ -110,7 +118,7 @@ class DDPGConfig:
     """DDPG's hyperparameters: the paper's Table I where it gives them, the rest ours (SI units)."""
 
     gamma: float = 0.99
-    """Discount factor γ (Table I)."""
+    """Discount factor γ (Table I). `make train` trains at GIRL's γ instead (`agent.pipeline`)."""
     actor_lr: float = 0.001
     """Adam's learning rate for the actor (Table I)."""
     critic_lr: float = 0.0003

@@ -205,7 +205,8 @@ def stage_ddpg(run: Run, resume: bool = False) -> None:
     from agent.plots import ddpg_curves
     from agent.reward import Reward
 
-    config = DDPGConfig(**run.config["ddpg"], scenario=run.scenario)
+    settings = {"gamma": recovered_gamma(run.path("girl.json")), **run.config["ddpg"]}
+    config = DDPGConfig(**settings, scenario=run.scenario)
     reward = Reward.from_girl(run.path("girl.json"))
     result = train_ddpg(config, reward, run.path("ddpg"), resume=resume)
     ddpg_curves(result.log, run.path("ddpg/fig3_ddpg.png"))
@@ -213,6 +214,21 @@ def stage_ddpg(run: Run, resume: bool = False) -> None:
         f"  DDPG: {len(result.log)} episodes; 20 greedy successes in a row "
         f"from episode {result.solved_episode}"
     )
+
+
+def recovered_gamma(girl_json: Path) -> float:
+    """The γ under which GIRL recovered the reward in `girl_json`: DDPG's default γ in the pipeline.
+
+    Departure from Table I (γ = 0.99 for DDPG; `[ddpg] gamma = 0.99` restores it): GIRL finds the ω for
+    which the expert is optimal at its γ (0.995), and a shorter horizon optimises another objective. On
+    the default run's comfort-dominated ω, at γ = 0.99 rolling past the line without braking returns
+    more than the expert's stop (−1.81 vs −1.88; at 0.995: −3.62 vs −3.39), and that is what DDPG
+    learned; `bench/ddpg_girl_reward.md` measures both.
+    """
+    try:
+        return float(json.loads(girl_json.read_text())["gamma"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        raise InputError(f"{girl_json}: no GIRL discount factor gamma ({error!r})") from None
 
 
 def policy_files(run: Run) -> dict[str, Path]:

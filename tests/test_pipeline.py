@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 
@@ -49,6 +50,22 @@ def test_the_whole_pipeline_writes_every_artifact(tiny_run):
         assert (run / name).exists(), name
     stages = json.loads((run / "stages.json").read_text())
     assert set(stages) == {"demos", "policy", "girl", "reinforce", "ddpg", "summary"}
+
+
+def test_ddpg_trains_at_girls_gamma_unless_the_config_sets_one(tiny_run, tmp_path):
+    folder, _, result = tiny_run
+    assert result.returncode == 0
+    girl = json.loads((folder / "run/girl.json").read_text())
+    ddpg = json.loads((folder / "run/ddpg/config.json").read_text())["ddpg"]
+    assert ddpg["gamma"] == girl["gamma"] == 0.995
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(folder / "run/girl.json", run / "girl.json")
+    config = tmp_path / "table1.toml"
+    config.write_text(TINY.replace("[ddpg]\n", "[ddpg]\ngamma = 0.99\n"))
+    table1 = run_apprentice("train", "ddpg", "--config", config, "--run", run)
+    assert table1.returncode == 0, table1.stderr[-2000:]
+    assert json.loads((run / "ddpg/config.json").read_text())["ddpg"]["gamma"] == 0.99
 
 
 def test_rerun_skips_unchanged_stages_and_reruns_changed_ones(tiny_run):
