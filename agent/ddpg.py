@@ -71,10 +71,9 @@ from __future__ import annotations
 import copy
 import csv
 import itertools
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -84,18 +83,14 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward, atomic_torch_save
 from agent.reward import Reward, WeightedReward
-from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
-from irl.policy_features import NAMES as FEATURE_NAMES
-from irl.policy_features import PolicyFeatureConfig, single_state_features
+from irl.policy_features import single_state_features
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError
 from sumo_net.files import write_json
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory, success
-
-N_FEATURES = len(FEATURE_NAMES)
-"""Size of the actor's input φ(s) (the critic's is this plus the pedal)."""
 
 EXPLORATION: dict[str, dict[str, float | int]] = {
     "paper": {"noise_std": 3.0, "n_step": 1, "random_starts": 0.0},
@@ -227,19 +222,6 @@ def mlp(sizes: list[int], squash: bool) -> nn.Sequential:
     if squash:
         layers.append(nn.Tanh())
     return nn.Sequential(*layers)
-
-
-Layers = list[tuple[np.ndarray, np.ndarray]]
-"""An MLP's (weight (out, in), bias (out,)) pairs, in order."""
-
-
-def actor_forward(layers: Layers, phi: list[float] | np.ndarray) -> float:
-    """μ(φ) in numpy for one state: ReLU layers, tanh at the end; φ (9,) → pedal in [-1, 1]."""
-    x = np.asarray(phi, dtype=np.float64)
-    for w, b in layers[:-1]:
-        x = np.maximum(w @ x + b, 0.0)
-    w, b = layers[-1]
-    return math.tanh(float(w[0] @ x + b[0]))
 
 
 def linear_layers(actor: nn.Sequential) -> Layers:
@@ -381,80 +363,6 @@ class Learner:
             getattr(self, name).load_state_dict(state[name])
 
 
-POLICY_FORMAT = "apprentice-drive ddpg policy"
-
-
-@dataclass(frozen=True, eq=False)
-class DDPGPolicy:
-    """The trained actor μ(φ(s)) as a picklable policy for rollout workers: numpy, no torch per step.
-
-    `sumo_net.Policy`: `policy(obs, rng) -> pedal` (deterministic: `rng` is unused).
-    """
-
-    weights: tuple[np.ndarray, ...]
-    """Per layer (out, in) float64: the first (h1, 9), the last (1, h_last)."""
-    biases: tuple[np.ndarray, ...]
-    """Per layer (out,) float64."""
-    features: PolicyFeatureConfig = DEFAULT_FEATURES
-    """The constants of φ(s) the actor was trained with."""
-    info: dict[str, Any] = field(default_factory=dict)
-    """How it was trained (config, reward, episodes), saved with it."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_layers", list(zip(self.weights, self.biases, strict=True)))
-
-    def __call__(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> float:
-        return actor_forward(self._layers, single_state_features(obs, self.features))
-
-    @staticmethod
-    def from_actor(actor: nn.Sequential, info: dict[str, Any] | None = None) -> DDPGPolicy:
-        """A copy of a torch actor's current weights (float64)."""
-        layers = linear_layers(actor)
-        return DDPGPolicy(
-            weights=tuple(w.astype(np.float64) for w, _ in layers),
-            biases=tuple(b.astype(np.float64) for _, b in layers),
-            info=info or {},
-        )
-
-    def save(self, path: str | Path) -> None:
-        """Write the weights as plain tensors, the feature constants and `info` to a `.pt` atomically."""
-        _atomic_torch_save(
-            {
-                "format": POLICY_FORMAT,
-                "feature_names": list(FEATURE_NAMES),
-                "features": self.features.as_dict(),
-                "weights": [torch.from_numpy(w) for w in self.weights],
-                "biases": [torch.from_numpy(b) for b in self.biases],
-                "info": json.dumps(self.info, default=str),
-            },
-            Path(path),
-        )
-
-    @staticmethod
-    def load(path: str | Path) -> DDPGPolicy:
-        """Read a `save`d policy; a missing or unreadable file raises `InputError` (one line)."""
-        path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: no such DDPG policy file")
-        try:
-            data = torch.load(path, map_location="cpu", weights_only=True)
-            if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
-                raise ValueError("no DDPG policy inside")
-            if tuple(data["feature_names"]) != FEATURE_NAMES:
-                raise ValueError(f"policy features {tuple(data['feature_names'])} differ from ours")
-            weights = tuple(w.numpy().astype(np.float64) for w in data["weights"])
-            biases = tuple(b.numpy().astype(np.float64) for b in data["biases"])
-            sizes = [N_FEATURES] + [len(b) for b in biases]
-            shapes = list(zip(sizes[1:], sizes[:-1], strict=True))
-            if [w.shape for w in weights] != shapes or sizes[-1] != 1:
-                raise ValueError("layer shapes do not chain from 9 features to 1 pedal")
-            features = PolicyFeatureConfig.from_dict(data["features"])
-            return DDPGPolicy(weights, biases, features, json.loads(data["info"]))
-        except Exception as error:  # torch.load raises many types for a bad file; all mean the same here
-            message = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise InputError(f"{path}: not a DDPG policy file ({message})") from None
-
-
 @dataclass
 class DDPGResult:
     """What `train_ddpg` returns."""
@@ -520,7 +428,7 @@ def train_ddpg(
     _write_log(log_file, log)
 
     def checkpoint() -> None:
-        _atomic_torch_save(
+        atomic_torch_save(
             {
                 **record,
                 "networks": learner.state_dict(),
@@ -605,7 +513,7 @@ def train_ddpg(
     table = pd.DataFrame(log, columns=list(LOG_COLUMNS))
     solved = solved_episode(table["greedy_success"].tolist(), config.success_streak)
     about = {**record, "episodes": len(log), "solved_episode": solved}
-    policy = DDPGPolicy.from_actor(learner.actor, about)
+    policy = DDPGPolicy.from_layers(linear_layers(learner.actor), about)
     policy.save(out / "ddpg_policy.pt")
     return DDPGResult(table, policy, solved)
 
@@ -701,13 +609,6 @@ def _load_checkpoint(path: Path, config: DDPGConfig, reward: Reward) -> dict[str
         changed = sorted(k for k in wanted if saved.get(k) != wanted[k]) or ["reward"]
         raise InputError(f"{path}: cannot resume, the config differs in {', '.join(changed)}")
     return state
-
-
-def _atomic_torch_save(data: Any, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    torch.save(data, partial)
-    partial.replace(path)
 
 
 def _write_log(path: Path, log: list[dict[str, Any]]) -> None:

@@ -689,18 +689,18 @@ def evaluate(
     start = time.perf_counter()
     (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
-    cases, build_errors = prepare_scenarios(run, batch.cases)
-    style_cases, demo_trajectories = demo_cases(run)
-    items = [
-        WorkItem(spec.name, spec, case, reward, build_errors.get(case.case_id, ""))
-        for spec in policies
-        for case in cases
-    ]
-    items += [WorkItem(spec.name, spec, case, reward) for spec in policies for case in style_cases]
-    sumo = resolve_policy(run, "sumo")
-    reference = EvalCase(REFERENCE_CASE, "reference", REFERENCE_SPEED, 0, None, run.scenario)
-    items.append(WorkItem("sumo", sumo, reference, reward))
-    with RolloutPool(workers) as pool:
+    with RolloutPool(workers) as pool:  # started first: the workers start up while the roads are prepared
+        cases, build_errors = prepare_scenarios(run, batch.cases)
+        style_cases, demo_trajectories = demo_cases(run)
+        items = [
+            WorkItem(spec.name, spec, case, reward, build_errors.get(case.case_id, ""))
+            for spec in policies
+            for case in cases
+        ]
+        items += [WorkItem(spec.name, spec, case, reward) for spec in policies for case in style_cases]
+        sumo = resolve_policy(run, "sumo")
+        reference = EvalCase(REFERENCE_CASE, "reference", REFERENCE_SPEED, 0, None, run.scenario)
+        items.append(WorkItem("sumo", sumo, reference, reward))
         results = pool.map(run_item, items, progress="evaluate")
     batch_results = results[: len(policies) * len(cases)]
     style_results = results[len(batch_results) : -1]

@@ -16,7 +16,7 @@ def load_policy(path: str | Path) -> Policy:
 
         return LinearGaussianPolicy.load(path).greedy()
     if path.suffix == ".pt":
-        from agent.ddpg import DDPGPolicy
+        from agent.actor import DDPGPolicy
 
         return DDPGPolicy.load(path)
     raise InputError(f"{path}: unknown policy file type (expected .npz or .pt)")

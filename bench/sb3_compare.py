@@ -26,7 +26,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agent.ddpg import DDPGConfig, DDPGPolicy, solved_episode, train_ddpg
+from agent.actor import DDPGPolicy
+from agent.ddpg import DDPGConfig, linear_layers, solved_episode, train_ddpg
 from agent.reward import Reward, WeightedReward
 from irl.policy_features import single_state_features
 from irl.reward_features import PAPER_WEIGHTS
@@ -73,7 +74,7 @@ def run_sb3(config: DDPGConfig, pool: RolloutPool) -> dict:
 
         def _on_step(self) -> bool:
             if self.locals["dones"][0]:
-                policy = DDPGPolicy.from_actor(self.model.actor.mu)
+                policy = DDPGPolicy.from_layers(linear_layers(self.model.actor.mu))
                 (trajectory,) = pool.run(policy, [Case(60 / 3.6, seed=len(self.successes))])
                 self.successes.append(success(trajectory).success)
             return len(self.successes) < config.max_episodes

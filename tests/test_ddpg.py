@@ -21,6 +21,7 @@ from agent.ddpg import (
     Learner,
     NStepWriter,
     ReplayMemory,
+    linear_layers,
     solved_episode,
     train_ddpg,
     training_start,
@@ -162,7 +163,7 @@ def test_resume_refuses_another_config(tiny_run, tmp_path):
 
 def test_policy_save_load_round_trip(tmp_path):
     actor = Learner(DDPGConfig(seed=1)).actor
-    policy = DDPGPolicy.from_actor(actor, {"note": "round trip"})
+    policy = DDPGPolicy.from_layers(linear_layers(actor), {"note": "round trip"})
     policy.save(tmp_path / "policy.pt")
     loaded = DDPGPolicy.load(tmp_path / "policy.pt")
     rng = np.random.default_rng(0)

@@ -1,0 +1,123 @@
+"""The trained DDPG actor μ(φ(s)) as a policy: numpy inference, no torch at import.
+
+Rollout workers unpickle a `DDPGPolicy` with every work item; keeping torch out of this module's imports
+spares each worker torch's ≈ 1.3 s import (the evaluation batch's 2-worker speed-up depends on it).
+Torch is imported only to read or write the `.pt` file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
+from irl.policy_features import NAMES as FEATURE_NAMES
+from irl.policy_features import PolicyFeatureConfig, single_state_features
+from sumo_net.errors import InputError
+
+N_FEATURES = len(FEATURE_NAMES)
+"""Size of the actor's input φ(s) (the critic's is this plus the pedal)."""
+
+Layers = list[tuple[np.ndarray, np.ndarray]]
+"""An MLP's (weight (out, in), bias (out,)) pairs, in order."""
+
+
+def actor_forward(layers: Layers, phi: list[float] | np.ndarray) -> float:
+    """μ(φ) in numpy for one state: ReLU layers, tanh at the end; φ (9,) → pedal in [-1, 1]."""
+    x = np.asarray(phi, dtype=np.float64)
+    for w, b in layers[:-1]:
+        x = np.maximum(w @ x + b, 0.0)
+    w, b = layers[-1]
+    return math.tanh(float(w[0] @ x + b[0]))
+
+
+POLICY_FORMAT = "apprentice-drive ddpg policy"
+
+
+@dataclass(frozen=True, eq=False)
+class DDPGPolicy:
+    """The trained actor μ(φ(s)) as a picklable policy for rollout workers: numpy, no torch per step.
+
+    `sumo_net.Policy`: `policy(obs, rng) -> pedal` (deterministic: `rng` is unused).
+    """
+
+    weights: tuple[np.ndarray, ...]
+    """Per layer (out, in) float64: the first (h1, 9), the last (1, h_last)."""
+    biases: tuple[np.ndarray, ...]
+    """Per layer (out,) float64."""
+    features: PolicyFeatureConfig = DEFAULT_FEATURES
+    """The constants of φ(s) the actor was trained with."""
+    info: dict[str, Any] = field(default_factory=dict)
+    """How it was trained (config, reward, episodes), saved with it."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_layers", list(zip(self.weights, self.biases, strict=True)))
+
+    def __call__(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> float:
+        return actor_forward(self._layers, single_state_features(obs, self.features))
+
+    @staticmethod
+    def from_layers(layers: Layers, info: dict[str, Any] | None = None) -> DDPGPolicy:
+        """A copy (float64) of an actor's layers (`agent.ddpg.linear_layers` of a torch actor)."""
+        return DDPGPolicy(
+            weights=tuple(w.astype(np.float64) for w, _ in layers),
+            biases=tuple(b.astype(np.float64) for _, b in layers),
+            info=info or {},
+        )
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights as plain tensors, the feature constants and `info` to a `.pt` atomically."""
+        import torch
+
+        atomic_torch_save(
+            {
+                "format": POLICY_FORMAT,
+                "feature_names": list(FEATURE_NAMES),
+                "features": self.features.as_dict(),
+                "weights": [torch.from_numpy(w) for w in self.weights],
+                "biases": [torch.from_numpy(b) for b in self.biases],
+                "info": json.dumps(self.info, default=str),
+            },
+            Path(path),
+        )
+
+    @staticmethod
+    def load(path: str | Path) -> DDPGPolicy:
+        """Read a `save`d policy; a missing or unreadable file raises `InputError` (one line)."""
+        import torch
+
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"{path}: no such DDPG policy file")
+        try:
+            data = torch.load(path, map_location="cpu", weights_only=True)
+            if not isinstance(data, dict) or data.get("format") != POLICY_FORMAT:
+                raise ValueError("no DDPG policy inside")
+            if tuple(data["feature_names"]) != FEATURE_NAMES:
+                raise ValueError(f"policy features {tuple(data['feature_names'])} differ from ours")
+            weights = tuple(w.numpy().astype(np.float64) for w in data["weights"])
+            biases = tuple(b.numpy().astype(np.float64) for b in data["biases"])
+            sizes = [N_FEATURES] + [len(b) for b in biases]
+            shapes = list(zip(sizes[1:], sizes[:-1], strict=True))
+            if [w.shape for w in weights] != shapes or sizes[-1] != 1:
+                raise ValueError("layer shapes do not chain from 9 features to 1 pedal")
+            features = PolicyFeatureConfig.from_dict(data["features"])
+            return DDPGPolicy(weights, biases, features, json.loads(data["info"]))
+        except Exception as error:  # torch.load raises many types for a bad file; all mean the same here
+            message = str(error).splitlines()[0] if str(error) else type(error).__name__
+            raise InputError(f"{path}: not a DDPG policy file ({message})") from None
+
+
+def atomic_torch_save(data: Any, path: Path) -> None:
+    """`torch.save` to a temporary name beside `path`, then rename: no half-written file."""
+    import torch
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.name}.partial")
+    torch.save(data, partial)
+    partial.replace(path)
