@@ -30,8 +30,12 @@ format: setup
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-bench: setup
+bench: $(VENV)/.bench-installed
 	$(BIN)/python bench/run.py
+
+$(VENV)/.bench-installed: $(VENV)/.installed
+	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[dev,bench]'
+	touch $@
 
 report: setup
 	$(BIN)/apprentice report --run runs/default

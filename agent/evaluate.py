@@ -638,6 +638,8 @@ class Evaluation:
     summary: pd.DataFrame
     style: pd.DataFrame
     wall_s: float
+    episodes_s: float
+    """Of `wall_s`, the episodes on the workers (the part that parallel workers divide)."""
 
 
 def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
@@ -689,7 +691,7 @@ def evaluate(
     start = time.perf_counter()
     (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
-    with RolloutPool(workers) as pool:  # started first: the workers start up while the roads are prepared
+    with RolloutPool(workers) as pool:  # first: the workers start while the roads are prepared
         cases, build_errors = prepare_scenarios(run, batch.cases)
         style_cases, demo_trajectories = demo_cases(run)
         items = [
@@ -701,7 +703,9 @@ def evaluate(
         sumo = resolve_policy(run, "sumo")
         reference = EvalCase(REFERENCE_CASE, "reference", REFERENCE_SPEED, 0, None, run.scenario)
         items.append(WorkItem("sumo", sumo, reference, reward))
+        episodes_start = time.perf_counter()
         results = pool.map(run_item, items, progress="evaluate")
+        episodes_s = time.perf_counter() - episodes_start
     batch_results = results[: len(policies) * len(cases)]
     style_results = results[len(batch_results) : -1]
 
@@ -740,9 +744,10 @@ def evaluate(
             "reward": str(run.path("girl.json")) if reward is not None else None,
             "reference": {"case": REFERENCE_CASE, "scenario": run.scenario, "speed_kmh": 60.0},
             "wall_s": wall_s,
+            "episodes_s": episodes_s,
         },
     )
-    return Evaluation(metrics, summary, style, wall_s)
+    return Evaluation(metrics, summary, style, wall_s, episodes_s)
 
 
 def _table(records: Sequence[Mapping[str, Any]]) -> pd.DataFrame:

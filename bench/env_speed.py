@@ -11,6 +11,7 @@ import numpy as np
 
 from sumo_net import DEFAULT_SCENARIO, Case, Dynamics, RolloutPool, Scenario, StopSignEnv
 from sumo_net.env import REST_SPEED, SPEED_MODE_UNCHECKED, sumo_args
+from sumo_net.rollout import Policy
 from sumo_net.scenario import EGO_ID
 
 
@@ -24,17 +25,20 @@ class ConstantPedal:
         return self.pedal
 
 
-def env_steps_per_second(episodes: int, pedal: float = 0.0) -> tuple[float, int]:
-    """Steps per second of StopSignEnv with a constant pedal, resets included; and the step count."""
+def env_steps_per_second(episodes: int, policy: Policy = ConstantPedal(0.0)) -> tuple[float, int]:
+    """Steps per second of StopSignEnv driven by `policy` (its cost included), resets included; and
+    the step count. Episodes start at the default 60 km/h."""
     env = StopSignEnv()
-    action = np.array([pedal], dtype=np.float32)
+    action = np.zeros(1, dtype=np.float32)
+    rng = np.random.default_rng(0)
     steps = 0
     start = time.perf_counter()
     for episode in range(episodes):
-        env.reset(seed=episode)
+        obs, _ = env.reset(seed=episode)
         done = False
         while not done:
-            _, _, terminated, truncated, _ = env.step(action)
+            action[0] = policy(obs, rng)
+            obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
             steps += 1
     elapsed = time.perf_counter() - start

@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.pipeline_cost import girl_timing
 from irl.demos import DemoSet, EpisodeInfo, demo_meta
 from irl.expert import fit_expert
 from irl.experts import generate, plan_episodes
-from irl.girl import recover
 from irl.girl_data import fit_girl, girl_inputs
 from sumo_net import DEFAULT_SCENARIO, RolloutPool, Scenario
 
@@ -95,13 +94,8 @@ def main() -> None:
                 lines.append(
                     f"- {subset}: {a} vs {b}: {'yes, on ' + str(disjoint) if disjoint else 'no'}"
                 )
-    inputs = girl_inputs(default, fit_expert(default, "good").policy, "smooth", "demos")
-    for scale in (1, 10):
-        arrays = [np.concatenate([x] * scale) for x in (inputs.scores, inputs.features, inputs.mask)]
-        start = time.perf_counter()
-        recover(arrays[0], arrays[1], 0.995, mask=arrays[2])
-        seconds = time.perf_counter() - start
-        results["timing"][f"{scale}x"] = {"steps": int(arrays[2].sum()), "seconds": seconds}
+    timing = girl_timing(default)
+    results["timing"] = {f"{scale}x": timing[f"girl_{scale}x"] for scale in (1, 10)}
     lines += ["", "## GIRL's time (no bootstrap)", "", "| steps | seconds |", "|---|---|"]
     lines += [f"| {t['steps']:,} | {t['seconds']:.3f} |" for t in results["timing"].values()]
     (HERE / "girl_study.md").write_text("\n".join(lines) + "\n")

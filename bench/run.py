@@ -1,17 +1,31 @@
 """`make bench`: the project's speed figures, measured side by side in one run, as ratios.
 
-Writes bench/results.json and bench/results.md (the table the README's performance section shows).
+First `make train`'s pipeline runs into a temporary run folder (its stage times are the first figures);
+its policies and reward then serve the rest: the env with a constant pedal and with the trained DDPG
+acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, GIRL and the MLE
+fit, REINFORCE against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
+when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
+bench/results.md (the tables the README's performance section shows). About 25 minutes on 2 cores.
+
+    python bench/run.py [--seeds 0 1 2] [--no-sb3]
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib.util
 import json
 import platform
+import statistics
 import sys
+import tempfile
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agent.actor import DDPGPolicy
+from agent.pipeline import DDPG_POLICY, STAGES
 from bench.env_speed import (
     env_steps_per_second,
     pool_episodes_per_second,
@@ -19,47 +33,25 @@ from bench.env_speed import (
     reinforce_iteration_seconds,
     reset_drift,
 )
+from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
+from irl.demos import DemoSet
 
 HERE = Path(__file__).resolve().parent
 
 
-def main() -> None:
-    results: dict[str, dict] = {
-        "machine": {"python": platform.python_version(), "cpu": platform.processor()}
-    }
-    env_rate, env_steps = env_steps_per_second(episodes=200)
-    raw_rate, _ = raw_steps_per_second(episodes=200)
-    results["env"] = {
-        "env_steps_per_s": env_rate,
-        "raw_libsumo_steps_per_s": raw_rate,
-        "ratio": env_rate / raw_rate,
-        "steps": env_steps,
-        "targets": {"env_steps_per_s": 15000, "ratio": 0.5},
-    }
-    one = pool_episodes_per_second(1, episodes=120)
-    two = pool_episodes_per_second(2, episodes=120)
-    results["rollout_pool"] = {
-        "episodes_per_s_1_worker": one,
-        "episodes_per_s_2_workers": two,
-        "speedup": two / one,
-        "targets": {"speedup": 1.7},
-    }
-    drift = reset_drift()
-    results["resets"] = drift
-    it1, it2 = reinforce_iteration_seconds(1), reinforce_iteration_seconds(2)
-    results["reinforce_iteration"] = {
-        "seconds_1_worker": it1,
-        "seconds_2_workers": it2,
-        "speedup": it1 / it2,
-        "targets": {"speedup": 1.7},
-    }
-    rows = [
-        ("env steps/s (constant pedal, resets included)", f"{env_rate:,.0f}", "≥ 15,000"),
-        ("raw libsumo loop, same calls", f"{raw_rate:,.0f}", ""),
-        ("env / raw", f"{env_rate / raw_rate:.2f}", "≥ 0.5"),
-        ("rollout pool, 1 worker (episodes/s)", f"{one:.1f}", ""),
-        ("rollout pool, 2 workers (episodes/s)", f"{two:.1f}", ""),
-        ("2 workers / 1", f"{two / one:.2f}", "≥ 1.7"),
+def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """(measure, value, target) rows of the speed table."""
+    env, pool, drift = results["env"], results["rollout_pool"], results["resets"]
+    it, ev, girl = results["reinforce_iteration"], results["evaluation_batch"], results["girl"]
+    return [
+        ("env steps/s, constant pedal (resets included)", f"{env['env_steps_per_s']:,.0f}", "≥ 15,000"),
+        ("env steps/s, the trained DDPG acting", f"{env['ddpg_steps_per_s']:,.0f}", "≥ 15,000"),
+        ("raw libsumo loop, same calls", f"{env['raw_libsumo_steps_per_s']:,.0f}", ""),
+        ("env / raw (constant pedal)", f"{env['ratio']:.2f}", "≥ 0.5"),
+        ("env with DDPG / raw", f"{env['ddpg_ratio']:.2f}", "≥ 0.5"),
+        ("rollout pool, 1 worker (episodes/s)", f"{pool['episodes_per_s_1_worker']:.1f}", ""),
+        ("rollout pool, 2 workers (episodes/s)", f"{pool['episodes_per_s_2_workers']:.1f}", ""),
+        ("rollout pool 2 workers / 1", f"{pool['speedup']:.2f}", "≥ 1.7"),
         ("resets/s, first 500 of 3000", f"{drift['first_per_s']:.0f}", ""),
         ("resets/s, last 500 of 3000", f"{drift['last_per_s']:.0f}", "no slow-down"),
         (
@@ -67,15 +59,147 @@ def main() -> None:
             f"{drift['rss_first_mib']:.0f} → {drift['rss_last_mib']:.0f}",
             "no leak",
         ),
-        ("REINFORCE iteration (50 episodes), 1 worker (s)", f"{it1:.3f}", ""),
-        ("REINFORCE iteration, 2 workers (s)", f"{it2:.3f}", ""),
-        ("REINFORCE 2 workers / 1", f"{it1 / it2:.2f}", "≥ 1.7"),
+        ("REINFORCE iteration (50 episodes), 1 worker (s)", f"{it['seconds_1_worker']:.3f}", ""),
+        ("REINFORCE iteration, 2 workers (s)", f"{it['seconds_2_workers']:.3f}", ""),
+        ("REINFORCE iteration 2 workers / 1", f"{it['speedup']:.2f}", "≥ 1.7"),
+        ("evaluation batch (default, 4 policies), 1 worker (s)", f"{ev['seconds_1_worker']:.1f}", ""),
+        ("evaluation batch, 2 workers (s)", f"{ev['seconds_2_workers']:.1f}", ""),
+        ("evaluation batch 2 workers / 1", f"{ev['speedup']:.2f}", "≥ 1.7"),
+        ("… its episodes alone, 2 workers / 1", f"{ev['episodes_speedup']:.2f}", ""),
+        ("MLE expert fit, default demos (s)", f"{girl['mle_fit_s']:.2f}", ""),
+        (
+            f"GIRL, default demos ({girl['girl_1x']['steps']:,} steps) (s)",
+            f"{girl['girl_1x']['seconds']:.3f}",
+            "< 1",
+        ),
+        (
+            f"GIRL, ten times that ({girl['girl_10x']['steps']:,} steps) (s)",
+            f"{girl['girl_10x']['seconds']:.3f}",
+            "",
+        ),
     ]
-    table = ["| measure | value | target |", "|---|---|---|"]
-    table += [f"| {name} | {value} | {target} |" for name, value, target in rows]
+
+
+def table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+CONVERGENCE_HEADER = (
+    "seed", "REINFORCE iterations", "env steps", "wall s", "DDPG episodes", "solved at", "env steps",
+    "wall s",
+)  # fmt: skip
+
+
+def convergence_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
+    """Per seed and the medians: REINFORCE and DDPG env steps and wall time until each stops."""
+    rows = []
+    for r in runs:
+        rf, dd = r["reinforce"], r["ddpg"]
+        rows.append((
+            str(r["seed"]), str(rf["iterations"]), f"{rf['env_steps']:,}", f"{rf['wall_s']:.1f}",
+            str(dd["episodes"]), str(dd["solved_episode"] or "—"), f"{dd['env_steps']:,}",
+            f"{dd['wall_s']:.1f}",
+        ))  # fmt: skip
+
+    def median(algorithm: str, key: str) -> float:
+        return statistics.median(r[algorithm][key] for r in runs)
+
+    rows.append((
+        "**median**", f"{median('reinforce', 'iterations'):g}",
+        f"{median('reinforce', 'env_steps'):,.0f}", f"{median('reinforce', 'wall_s'):.1f}",
+        f"{median('ddpg', 'episodes'):g}", "", f"{median('ddpg', 'env_steps'):,.0f}",
+        f"{median('ddpg', 'wall_s'):.1f}",
+    ))  # fmt: skip
+    return rows
+
+
+def markdown(results: dict[str, Any]) -> str:
+    stages = results["make_train"]
+    lines = [
+        "## Speed",
+        "",
+        *table(("measure", "value", "target"), speed_rows(results)),
+        "",
+        "## `make train`, stage by stage (s)",
+        "",
+        *table(
+            (*STAGES, "total"),
+            [tuple(f"{stages[s]:.1f}" for s in (*STAGES, "total"))],
+        ),
+        "",
+        "## REINFORCE (from θ_E) against DDPG (from scratch) to convergence, on GIRL's reward",
+        "",
+        *table(CONVERGENCE_HEADER, convergence_rows(results["convergence"])),
+    ]
+    if "sb3" in results:
+        from bench.sb3_compare import markdown as sb3_markdown
+
+        lines += ["", "## Our DDPG against Stable-Baselines3's (the paper's fixed reward)", ""]
+        lines += [sb3_markdown(results["sb3"]["runs"], results["sb3"]["summary"]).rstrip()]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 comparison")
+    args = parser.parse_args()
+    results: dict[str, Any] = {
+        "machine": {"python": platform.python_version(), "cpu": platform.processor()}
+    }
+    with tempfile.TemporaryDirectory(prefix="apprentice-bench-") as tmp:
+        trained = Path(tmp) / "run"
+        results["make_train"] = make_train(trained)
+
+        env_rate, env_steps = env_steps_per_second(episodes=200)
+        ddpg_rate, _ = env_steps_per_second(200, DDPGPolicy.load(trained / DDPG_POLICY))
+        raw_rate, _ = raw_steps_per_second(episodes=200)
+        results["env"] = {
+            "env_steps_per_s": env_rate,
+            "ddpg_steps_per_s": ddpg_rate,
+            "raw_libsumo_steps_per_s": raw_rate,
+            "ratio": env_rate / raw_rate,
+            "ddpg_ratio": ddpg_rate / raw_rate,
+            "steps": env_steps,
+        }
+        one, two = pool_episodes_per_second(1, episodes=120), pool_episodes_per_second(2, episodes=120)
+        results["rollout_pool"] = {
+            "episodes_per_s_1_worker": one,
+            "episodes_per_s_2_workers": two,
+            "speedup": two / one,
+        }
+        results["resets"] = reset_drift()
+        it1, it2 = reinforce_iteration_seconds(1), reinforce_iteration_seconds(2)
+        results["reinforce_iteration"] = {
+            "seconds_1_worker": it1,
+            "seconds_2_workers": it2,
+            "speedup": it1 / it2,
+        }
+        out = Path(tmp) / "evaluation"
+        evaluation_seconds(trained, 2, out)  # builds the batch's roads once (cached in the run)
+        (ev1, episodes1), (ev2, episodes2) = (evaluation_seconds(trained, w, out) for w in (1, 2))
+        results["evaluation_batch"] = {
+            "seconds_1_worker": ev1,
+            "seconds_2_workers": ev2,
+            "speedup": ev1 / ev2,
+            "episodes_seconds_1_worker": episodes1,
+            "episodes_seconds_2_workers": episodes2,
+            "episodes_speedup": episodes1 / episodes2,
+        }
+        results["girl"] = girl_timing(DemoSet.load(trained / "demos.csv"))
+        results["convergence"] = [
+            convergence(trained, seed, Path(tmp) / f"seed{seed}") for seed in args.seeds
+        ]
+    if not args.no_sb3 and importlib.util.find_spec("stable_baselines3") is not None:
+        from bench.sb3_compare import compare, summarise
+
+        runs = compare(args.seeds)
+        results["sb3"] = {"runs": runs, "summary": summarise(runs)}
+    report = markdown(results)
     (HERE / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    (HERE / "results.md").write_text("\n".join(table) + "\n")
-    print("\n".join(table))
+    (HERE / "results.md").write_text(report)
+    print(report)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,103 @@
+"""What the pipeline costs: `make train` stage by stage, REINFORCE and DDPG to convergence, GIRL and the
+MLE fit, and the evaluation batch on 1 and 2 workers. Used by `bench/run.py` (`make bench`)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from agent.ddpg import solved_episode
+from agent.pipeline import ROOT, STAGES, Run, load_config, stage_ddpg, stage_reinforce, train
+from irl.demos import DemoSet
+from irl.expert import fit_expert
+from irl.girl import recover
+from irl.girl_data import GIRL_GAMMA, girl_inputs
+
+DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
+DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
+
+
+def make_train(folder: Path) -> dict[str, float]:
+    """`make train`'s pipeline (the default config) into `folder`: seconds per stage and in all."""
+    start = time.perf_counter()
+    train(DEFAULT_CONFIG, list(STAGES), run_dir=folder, force=True)
+    total = time.perf_counter() - start
+    record = json.loads((folder / "stages.json").read_text())
+    return {**{stage: record[stage]["seconds"] for stage in STAGES}, "total": total}
+
+
+def convergence(trained: Path, seed: int, folder: Path) -> dict[str, Any]:
+    """REINFORCE (from θ_E) and DDPG (from scratch) on `trained`'s GIRL reward, with the default config's
+    settings and this seed: wall time, environment steps and iterations or episodes until each stops.
+
+    REINFORCE stops at its convergence rule; DDPG after 20 consecutive greedy successes (or its maximum).
+    Environment steps are the training episodes' (DDPG's greedy evaluations are counted apart).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("girl.json", "expert_policy.npz"):
+        shutil.copyfile(trained / name, folder / name)
+    config = load_config(DEFAULT_CONFIG)
+    config["reinforce"]["seed"] = config["ddpg"]["seed"] = seed
+    run = Run(folder, config)
+    start = time.perf_counter()
+    stage_reinforce(run)
+    reinforce_s = time.perf_counter() - start
+    start = time.perf_counter()
+    stage_ddpg(run)
+    ddpg_s = time.perf_counter() - start
+    reinforce = pd.read_csv(folder / "reinforce" / "reinforce_log.csv")
+    ddpg = pd.read_csv(folder / "ddpg" / "ddpg_log.csv")
+    ddpg_config = json.loads((folder / "ddpg" / "config.json").read_text())["ddpg"]
+    return {
+        "seed": seed,
+        "reinforce": {
+            "iterations": len(reinforce),
+            "env_steps": int(reinforce["steps"].sum()),
+            "wall_s": reinforce_s,
+            "final_success_rate": float(reinforce["success_rate"].iloc[-1]),
+        },
+        "ddpg": {
+            "episodes": len(ddpg),
+            "solved_episode": solved_episode(
+                ddpg["greedy_success"].astype(bool).tolist(), ddpg_config["success_streak"]
+            ),
+            "env_steps": int(ddpg["steps"].sum()),
+            "greedy_steps": int(ddpg["greedy_steps"].sum()),
+            "wall_s": ddpg_s,
+        },
+    }
+
+
+def girl_timing(demos: DemoSet) -> dict[str, Any]:
+    """Seconds of the MLE expert fit and of GIRL (no bootstrap, G(PO)MDP) on a demo set and on ten
+    copies of it (the same gradients tiled: GIRL's cost grows with the steps, not with their content)."""
+    start = time.perf_counter()
+    policy = fit_expert(demos, "good").policy
+    fit_s = time.perf_counter() - start
+    inputs = girl_inputs(demos, policy, "smooth", "demos")
+    timing: dict[str, Any] = {"mle_fit_s": fit_s}
+    for scale in (1, 10):
+        arrays = [np.concatenate([x] * scale) for x in (inputs.scores, inputs.features, inputs.mask)]
+        start = time.perf_counter()
+        recover(arrays[0], arrays[1], GIRL_GAMMA, mask=arrays[2])
+        seconds = time.perf_counter() - start
+        timing[f"girl_{scale}x"] = {"steps": int(arrays[2].sum()), "seconds": seconds}
+    return timing
+
+
+def evaluation_seconds(trained: Path, workers: int, out: Path) -> tuple[float, float]:
+    """Wall time of `apprentice evaluate` on `trained` with the default batch (roads already built),
+    and of its episodes on the workers alone (the rest is this process's reading and writing)."""
+    from agent.evaluate import evaluate, load_batch, load_run, resolve_policies
+
+    run = load_run(trained)
+    policies, _ = resolve_policies(run, None)
+    start = time.perf_counter()
+    evaluation = evaluate(run, load_batch(DEFAULT_BATCH), policies, out, workers)
+    return time.perf_counter() - start, evaluation.episodes_s
