@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from agent.ddpg import solved_episode
 from agent.pipeline import ROOT, STAGES, Run, load_config, stage_ddpg, stage_reinforce, train
 from irl.demos import DemoSet
 from irl.expert import fit_expert
@@ -39,6 +38,8 @@ def convergence(trained: Path, seed: int, folder: Path) -> dict[str, Any]:
     REINFORCE stops at its convergence rule; DDPG after 20 consecutive greedy successes (or its maximum).
     Environment steps are the training episodes' (DDPG's greedy evaluations are counted apart).
     """
+    from agent.ddpg import solved_episode  # torch: imported here, not by every spawned worker
+
     folder.mkdir(parents=True, exist_ok=True)
     for name in ("girl.json", "expert_policy.npz"):
         shutil.copyfile(trained / name, folder / name)

@@ -37,6 +37,8 @@ from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, ma
 from irl.demos import DemoSet
 
 HERE = Path(__file__).resolve().parent
+# Spawned rollout workers import this module again: whatever it imports at the top (not torch: the
+# DDPG policy comes from the torch-free `agent.actor`) is paid once per worker in every timing below.
 
 
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
