@@ -6,8 +6,9 @@
   "expert" really was. DESIGN.md's feasibility run got L2 ≈ 0.4–0.8: the Jacobian is ill-conditioned.
 - Behaviour round trip (what apprenticeship learning promises): for each style, demos → expert policy
   → GIRL → REINFORCE → a policy; compare its style metrics (cruise speed relative to the limit, peak
-  braking, stop distance, time to stop) with its own expert's and with the other styles' experts. The
-  claim holds when each policy is closer to its own expert than to the others.
+  braking, stop distance, time to stop) with its own expert's and with the other styles' experts, in
+  units of the metrics' within-style spread (`within_style_scale`). The claim holds when each policy
+  is closer to its own expert than to the others.
 """
 
 from __future__ import annotations
@@ -101,13 +102,26 @@ def reward_round_trip(
     return pd.DataFrame.from_records(records)
 
 
+def within_style_scale(variances: list[pd.Series]) -> pd.Series:
+    """Each metric's pooled within-style standard deviation (episode to episode, over the styles).
+
+    The behaviour distances are in these units: how far a policy lies from an expert measured against
+    how much that kind of driver varies by itself. (The spread between the three styles' means, the
+    earlier scale, is an estimate from three numbers and is smallest exactly on the metrics that do not
+    tell the styles apart, which it then weighs most.)
+    """
+    pooled = np.sqrt(pd.concat(variances, axis=1).mean(axis=1))
+    return pooled.replace(0.0, 1.0)
+
+
 def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: int) -> pd.DataFrame:
     """Each style's demos → GIRL → REINFORCE policy, against every style's expert metrics."""
-    experts, learned = {}, {}
+    experts, learned, variances = {}, {}, []
     cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate(range(30, 71, 5))]
     for style in STYLES:
         demos, good = make_demos(pool, style, 150, seed)
         experts[style] = style_metrics(good)
+        variances.append(pd.DataFrame([style_metrics([t]) for t in good]).var())
         expert = fit_expert(demos, "good").policy
         girl = fit_girl(inputs_from_episodes(list(demos.episodes()), expert, "smooth"), GIRL_GAMMA)
         reward = Reward(girl.weights, "smooth")
@@ -115,7 +129,7 @@ def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: in
         policy, _ = train_reinforce(config, reward, expert, out / f"behaviour_{style}", progress=False)
         learned[style] = style_metrics(pool.run(policy.greedy(), cases))
     table = pd.DataFrame(experts).T
-    scale = table.std(axis=0).replace(0.0, 1.0)
+    scale = within_style_scale(variances)
     records = []
     for style in STYLES:
         distances = {

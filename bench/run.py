@@ -24,8 +24,6 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agent.actor import DDPGPolicy
-from agent.pipeline import DDPG_POLICY, STAGES
 from bench.env_speed import (
     env_steps_per_second,
     pool_episodes_per_second,
@@ -33,12 +31,11 @@ from bench.env_speed import (
     reinforce_iteration_seconds,
     reset_drift,
 )
-from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
-from irl.demos import DemoSet
 
 HERE = Path(__file__).resolve().parent
-# Spawned rollout workers import this module again: whatever it imports at the top (not torch: the
-# DDPG policy comes from the torch-free `agent.actor`) is paid once per worker in every timing below.
+# Spawned rollout workers import this module again: what it imports at the top (the env, libsumo) is
+# paid once per worker in every timing below, so the pipeline's modules (pandas, scipy, torch) are
+# imported inside `main`.
 
 
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
@@ -117,6 +114,8 @@ def convergence_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
 
 
 def markdown(results: dict[str, Any]) -> str:
+    from agent.pipeline import STAGES
+
     stages = results["make_train"]
     lines = [
         "## Speed",
@@ -147,6 +146,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 comparison")
     args = parser.parse_args()
+    from agent.actor import DDPGPolicy
+    from agent.pipeline import DDPG_POLICY
+    from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
+    from irl.demos import DemoSet
+
     results: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor()}
     }

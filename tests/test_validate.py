@@ -1,7 +1,9 @@
-"""`apprentice validate` end to end on a small budget (slow: in `make test-all`)."""
+"""`apprentice validate`: end to end on a small budget (slow: in `make test-all`), and its distances."""
 
+import pandas as pd
 import pytest
 
+from agent.validate import within_style_scale
 from tests.conftest import run_apprentice
 
 
@@ -13,3 +15,10 @@ def test_validate_runs_end_to_end_and_writes_its_tables(tmp_path):
         assert (tmp_path / name).exists(), name
     text = (tmp_path / "validate.md").read_text()
     assert "Reward round trip" in text and "closest_expert" in text
+
+
+def test_behaviour_distances_are_in_units_of_the_within_style_spread():
+    # two styles with episode variances 1 and 9 on one metric, 0 on the other: pooled std √5 and 1
+    variances = [pd.Series({"a": 1.0, "b": 0.0}), pd.Series({"a": 9.0, "b": 0.0})]
+    scale = within_style_scale(variances)
+    assert scale["a"] == pytest.approx(5**0.5) and scale["b"] == 1.0
