@@ -38,6 +38,18 @@ HERE = Path(__file__).resolve().parent
 # imported inside `main`.
 
 
+def scaling_rows(
+    name: str, unit: str, measured: dict[str, float], key: str, digits: int
+) -> list[tuple[str, str, str]]:
+    """The 1-worker, 2-worker and speed-up rows of one parallel measurement (`key`_1_worker, ...)."""
+    one, two = measured[f"{key}_1_worker"], measured[f"{key}_2_workers"]
+    return [
+        (f"{name}, 1 worker ({unit})", f"{one:.{digits}f}", ""),
+        (f"{name}, 2 workers ({unit})", f"{two:.{digits}f}", ""),
+        (f"{name}, 2 workers / 1", f"{measured['speedup']:.2f}", "≥ 1.7"),
+    ]
+
+
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
     """(measure, value, target) rows of the speed table."""
     env, pool, drift = results["env"], results["rollout_pool"], results["resets"]
@@ -48,9 +60,7 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
         ("raw libsumo loop, same calls", f"{env['raw_libsumo_steps_per_s']:,.0f}", ""),
         ("env / raw (constant pedal)", f"{env['ratio']:.2f}", "≥ 0.5"),
         ("env with DDPG / raw", f"{env['ddpg_ratio']:.2f}", "≥ 0.5"),
-        ("rollout pool, 1 worker (episodes/s)", f"{pool['episodes_per_s_1_worker']:.1f}", ""),
-        ("rollout pool, 2 workers (episodes/s)", f"{pool['episodes_per_s_2_workers']:.1f}", ""),
-        ("rollout pool 2 workers / 1", f"{pool['speedup']:.2f}", "≥ 1.7"),
+        *scaling_rows("rollout pool", "episodes/s", pool, "episodes_per_s", 1),
         ("resets/s, first 500 of 3000", f"{drift['first_per_s']:.0f}", ""),
         ("resets/s, last 500 of 3000", f"{drift['last_per_s']:.0f}", "no slow-down"),
         (
@@ -58,12 +68,8 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
             f"{drift['rss_first_mib']:.0f} → {drift['rss_last_mib']:.0f}",
             "no leak",
         ),
-        ("REINFORCE iteration (50 episodes), 1 worker (s)", f"{it['seconds_1_worker']:.3f}", ""),
-        ("REINFORCE iteration, 2 workers (s)", f"{it['seconds_2_workers']:.3f}", ""),
-        ("REINFORCE iteration 2 workers / 1", f"{it['speedup']:.2f}", "≥ 1.7"),
-        ("evaluation batch (default, 4 policies), 1 worker (s)", f"{ev['seconds_1_worker']:.1f}", ""),
-        ("evaluation batch, 2 workers (s)", f"{ev['seconds_2_workers']:.1f}", ""),
-        ("evaluation batch 2 workers / 1", f"{ev['speedup']:.2f}", "≥ 1.7"),
+        *scaling_rows("REINFORCE iteration (50 episodes)", "s", it, "seconds", 3),
+        *scaling_rows("evaluation batch (default, 4 policies)", "s", ev, "seconds", 1),
         ("… its episodes alone, 2 workers / 1", f"{ev['episodes_speedup']:.2f}", ""),
         ("MLE expert fit, default demos (s)", f"{girl['mle_fit_s']:.2f}", ""),
         (
@@ -169,7 +175,7 @@ def main() -> None:
             "ddpg_ratio": ddpg_rate / raw_rate,
             "steps": env_steps,
         }
-        one, two = pool_episodes_per_second(1, episodes=120), pool_episodes_per_second(2, episodes=120)
+        one, two = pool_episodes_per_second(1, episodes=600), pool_episodes_per_second(2, episodes=600)
         results["rollout_pool"] = {
             "episodes_per_s_1_worker": one,
             "episodes_per_s_2_workers": two,
