@@ -116,7 +116,7 @@ def reset_drift(resets: int = 3000, block: int = 500) -> dict[str, float]:
     }
 
 
-def reinforce_iteration_seconds(workers: int, iterations: int = 3) -> float:
+def reinforce_iteration_seconds(workers: int, iterations: int = 10) -> float:
     """Seconds per REINFORCE iteration (50 trajectories and the gradient), pool start-up excluded."""
     from agent.reinforce import policy_gradient
     from agent.reward import Reward

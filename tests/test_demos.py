@@ -124,6 +124,9 @@ def _broken(tmp_path, sets, edit) -> str:
 BROKEN = {
     "missing column": (lambda t: t.pop("d_stop"), "missing column(s) d_stop"),
     "NaN": (lambda t: t.loc.__setitem__((5, "v"), "nan"), "line 7, column v"),
+    "infinity": (lambda t: t.loc.__setitem__((2, "d_stop"), "inf"), "line 4, column d_stop"),
+    "text for a number": (lambda t: t.loc.__setitem__((6, "v"), "fast"), "line 8, column v"),
+    "text for an integer": (lambda t: t.loc.__setitem__((6, "step"), "x"), "line 8, column step"),
     "steps out of order": (lambda t: t.loc.__setitem__((3, "step"), "9"), "line 5, column step"),
     "pedal out of range": (lambda t: t.loc.__setitem__((4, "pedal"), "1.5"), "line 6, column pedal"),
     "mixed step lengths": (
