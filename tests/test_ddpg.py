@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import pickle
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -197,3 +199,16 @@ def test_default_config_learns_to_stop_from_30_to_70_kmh(tmp_path):
         trajectories = pool.run(result.policy, [Case(kmh / 3.6, seed=kmh) for kmh in speeds])
     verdicts = {kmh: success(t) for kmh, t in zip(speeds, trajectories, strict=True)}
     assert all(v.success for v in verdicts.values()), {k: v.as_dict() for k, v in verdicts.items()}
+
+
+def test_a_worker_unpickles_the_policy_without_importing_torch():
+    # rollout workers get the policy with every work item: torch's import would cost each ≈ 1.3 s
+    policy = DDPGPolicy.from_layers(linear_layers(Learner(DDPGConfig(seed=1)).actor))
+    code = (
+        "import pickle, sys; policy = pickle.loads(sys.stdin.buffer.read()); "
+        "print('torch' in sys.modules, policy.weights[0].shape)"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], input=pickle.dumps(policy), capture_output=True, check=True
+    )
+    assert result.stdout.decode().split()[0] == "False"
