@@ -19,6 +19,7 @@ from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
 from irl.policy_features import NAMES as FEATURE_NAMES
 from irl.policy_features import PolicyFeatureConfig, single_state_features
 from sumo_net.errors import InputError
+from sumo_net.files import atomic_write
 
 N_FEATURES = len(FEATURE_NAMES)
 """Size of the actor's input φ(s) (the critic's is this plus the pedal)."""
@@ -74,17 +75,15 @@ class DDPGPolicy:
         """Write the weights as plain tensors, the feature constants and `info` to a `.pt` atomically."""
         import torch
 
-        atomic_torch_save(
-            {
-                "format": POLICY_FORMAT,
-                "feature_names": list(FEATURE_NAMES),
-                "features": self.features.as_dict(),
-                "weights": [torch.from_numpy(w) for w in self.weights],
-                "biases": [torch.from_numpy(b) for b in self.biases],
-                "info": json.dumps(self.info, default=str),
-            },
-            Path(path),
-        )
+        data = {
+            "format": POLICY_FORMAT,
+            "feature_names": list(FEATURE_NAMES),
+            "features": self.features.as_dict(),
+            "weights": [torch.from_numpy(w) for w in self.weights],
+            "biases": [torch.from_numpy(b) for b in self.biases],
+            "info": json.dumps(self.info, default=str),
+        }
+        atomic_write(path, lambda f: torch.save(data, f), binary=True)
 
     @staticmethod
     def load(path: str | Path) -> DDPGPolicy:
@@ -111,13 +110,3 @@ class DDPGPolicy:
         except Exception as error:  # torch.load raises many types for a bad file; all mean the same here
             message = str(error).splitlines()[0] if str(error) else type(error).__name__
             raise InputError(f"{path}: not a DDPG policy file ({message})") from None
-
-
-def atomic_torch_save(data: Any, path: Path) -> None:
-    """`torch.save` to a temporary name beside `path`, then rename: no half-written file."""
-    import torch
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    torch.save(data, partial)
-    partial.replace(path)

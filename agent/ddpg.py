@@ -75,7 +75,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import pandas as pd
@@ -83,12 +83,12 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward, atomic_torch_save
+from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
 from agent.reward import Reward, WeightedReward
 from irl.policy_features import single_state_features
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
-from sumo_net.errors import InputError
-from sumo_net.files import write_json
+from sumo_net.errors import InputError, check_known_keys
+from sumo_net.files import atomic_write, write_json
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory, success
 
@@ -199,12 +199,7 @@ class DDPGConfig:
     @staticmethod
     def from_dict(values: dict[str, Any]) -> DDPGConfig:
         """A config from a mapping of field names (`config.json`'s `ddpg`); InputError if unknown."""
-        known = [f.name for f in fields(DDPGConfig)]
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise InputError(
-                f"unknown DDPG config key(s) {', '.join(unknown)} (known: {', '.join(known)})"
-            )
+        check_known_keys(values, [f.name for f in fields(DDPGConfig)], "DDPG config key(s)")
         return DDPGConfig(**values)
 
 
@@ -428,17 +423,15 @@ def train_ddpg(
     _write_log(log_file, log)
 
     def checkpoint() -> None:
-        atomic_torch_save(
-            {
-                **record,
-                "networks": learner.state_dict(),
-                "memory": memory.state_dict(),
-                "rngs": [rng.bit_generator.state for rng in rngs],
-                "noise": noise,
-                "log": log,
-            },
-            checkpoint_file,
-        )
+        state = {
+            **record,
+            "networks": learner.state_dict(),
+            "memory": memory.state_dict(),
+            "rngs": [rng.bit_generator.state for rng in rngs],
+            "noise": noise,
+            "log": log,
+        }
+        atomic_write(checkpoint_file, lambda f: torch.save(state, f), binary=True)
 
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
@@ -612,12 +605,12 @@ def _load_checkpoint(path: Path, config: DDPGConfig, reward: Reward) -> dict[str
 
 
 def _write_log(path: Path, log: list[dict[str, Any]]) -> None:
-    partial = path.with_name(f".{path.name}.partial")
-    with partial.open("w", newline="") as handle:
+    def write(handle: IO[str]) -> None:
         writer = csv.DictWriter(handle, fieldnames=LOG_COLUMNS)
         writer.writeheader()
         writer.writerows(log)
-    partial.replace(path)
+
+    atomic_write(path, write)
 
 
 def _append_log(path: Path, row: dict[str, Any]) -> None:

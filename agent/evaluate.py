@@ -23,8 +23,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 import time
 import tomllib
 import xml.etree.ElementTree as ET
@@ -43,7 +41,7 @@ from agent.reward import Reward
 from irl.reward_features import FEATURE_NAMES
 from sumo_net.dynamics import G, VehicleParams
 from sumo_net.env import STATE_FIELDS, StopSignEnv
-from sumo_net.errors import InputError
+from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import atomic_write, write_csv, write_json
 from sumo_net.rollout import Case, Policy, RolloutPool, run_episode
 from sumo_net.scenario import EGO_ID, Scenario, ScenarioError
@@ -218,11 +216,7 @@ def load_batch(path: str | Path) -> Batch:
 
 
 def _check_keys(path: Path, where: str, table: Mapping[str, Any], known: Sequence[str]) -> None:
-    unknown = sorted(set(table) - set(known))
-    if unknown:
-        raise InputError(
-            f"{path}: unknown key(s) in {where}: {', '.join(unknown)} (known: {', '.join(known)})"
-        )
+    check_known_keys(table, known, f"key(s) in {where}", str(path))
 
 
 def _positive(path: Path, where: str, key: str, value: Any) -> float:
@@ -760,14 +754,7 @@ def _write_parquet(path: Path, table: pd.DataFrame) -> None:
         import pyarrow  # noqa: F401
     except ImportError:
         return
-    handle, partial = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    os.close(handle)
-    try:
-        table.to_parquet(partial, index=False)
-        os.replace(partial, path)
-    finally:
-        if os.path.exists(partial):
-            os.unlink(partial)
+    atomic_write(path, lambda f: table.to_parquet(f, index=False), binary=True)
 
 
 def load_metrics(path: str | Path) -> pd.DataFrame:
@@ -871,16 +858,13 @@ def save_trajectories(path: Path, results: Sequence[ItemResult]) -> None:
     states = [r.states for r in results]
     offsets = np.concatenate([[0], np.cumsum([len(s) for s in states])]).astype(np.int64)
     stacked = np.concatenate(states) if states else np.zeros((0, len(STATE_FIELDS)))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial.npz")
-    np.savez_compressed(
-        partial,
-        states=stacked,
-        offsets=offsets,
-        case_ids=np.array([r.record["case_id"] for r in results], dtype=str),
-        fields=np.array(STATE_FIELDS),
-    )
-    partial.replace(path)
+    arrays = {
+        "states": stacked,
+        "offsets": offsets,
+        "case_ids": np.array([r.record["case_id"] for r in results], dtype=str),
+        "fields": np.array(STATE_FIELDS),
+    }
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays), binary=True)
 
 
 def load_trajectories(path: str | Path) -> dict[str, np.ndarray]:

@@ -22,7 +22,7 @@ from typing import Any
 
 import pandas as pd
 
-from sumo_net.errors import InputError
+from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import write_csv, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,10 +61,7 @@ def load_config(path: str | Path) -> dict[str, dict[str, Any]]:
     for section, values in given.items():
         if section not in DEFAULTS or not isinstance(values, dict):
             raise InputError(f"{path}: unknown section [{section}] (known: {', '.join(DEFAULTS)})")
-        known = _known_keys(section)
-        unknown = set(values) - known
-        if unknown:
-            raise InputError(f"{path}: unknown key(s) in [{section}]: {', '.join(sorted(unknown))}")
+        check_known_keys(values, sorted(_known_keys(section)), f"key(s) in [{section}]", str(path))
         config[section].update(values)
     return config
 

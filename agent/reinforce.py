@@ -30,7 +30,7 @@ from irl.linear_gaussian import gaussian_score
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import features_from_rows
 from sumo_net.env import STATE_FIELDS
-from sumo_net.files import write_csv, write_json
+from sumo_net.files import atomic_write, write_csv, write_json
 from sumo_net.rollout import Case, RolloutPool
 from sumo_net.trajectory import Trajectory, success
 
@@ -191,6 +191,5 @@ def train_reinforce(
 
 
 def _checkpoint(path: Path, policy: LinearGaussianPolicy, adam: Adam, log: list[dict]) -> None:
-    partial = path.with_name(f".{path.name}.partial.npz")
-    np.savez(partial, theta=policy.theta, m=adam.m, v=adam.v, t=adam.t, log=json.dumps(log))
-    partial.replace(path)
+    arrays = {"theta": policy.theta, "m": adam.m, "v": adam.v, "t": adam.t, "log": json.dumps(log)}
+    atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)

@@ -116,20 +116,24 @@ def reset_drift(resets: int = 3000, block: int = 500) -> dict[str, float]:
     }
 
 
-def reinforce_iteration_seconds(workers: int, iterations: int = 10) -> float:
-    """Seconds per REINFORCE iteration (50 trajectories and the gradient), pool start-up excluded."""
-    from agent.reinforce import policy_gradient
+def reinforce_iteration_seconds(workers: int, run: Path, iterations: int = 10) -> float:
+    """Seconds per REINFORCE iteration (the default config's episodes and gradient) from a trained
+    run's expert on its GIRL reward, pool start-up excluded."""
+    from dataclasses import replace
+
+    from agent.reinforce import ReinforceConfig, policy_gradient
     from agent.reward import Reward
     from irl.policy import LinearGaussianPolicy
-    from irl.reward_features import PAPER_WEIGHTS
 
-    theta = np.array([-0.22, 0.31, 0.59, -0.01, -0.75, -0.59, -3.38, 0.0, 0.26])  # a fitted θ_E
-    policy = LinearGaussianPolicy(theta, 0.05)
-    reward = Reward(np.array(PAPER_WEIGHTS), "paper")
+    config = ReinforceConfig()
+    policy = replace(LinearGaussianPolicy.load(run / "expert_policy.npz"), sigma=config.sigma)
+    reward = Reward.from_girl(run / "girl.json")
     with RolloutPool(workers) as pool:
         pool.run(policy, [Case(60 / 3.6, seed=i) for i in range(2 * workers)])
         start = time.perf_counter()
         for iteration in range(iterations):
-            cases = [Case(60 / 3.6, seed=1000 * iteration + i) for i in range(50)]
-            policy_gradient(pool.run(policy, cases), policy, reward, 0.995)
+            cases = [
+                Case(60 / 3.6, seed=1000 * iteration + i) for i in range(config.episodes_per_iteration)
+            ]
+            policy_gradient(pool.run(policy, cases), policy, reward, config.gamma)
         return (time.perf_counter() - start) / iterations

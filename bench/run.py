@@ -182,7 +182,7 @@ def main() -> None:
             "speedup": two / one,
         }
         results["resets"] = reset_drift()
-        it1, it2 = reinforce_iteration_seconds(1), reinforce_iteration_seconds(2)
+        it1, it2 = (reinforce_iteration_seconds(w, trained) for w in (1, 2))
         results["reinforce_iteration"] = {
             "seconds_1_worker": it1,
             "seconds_2_workers": it2,

@@ -22,6 +22,7 @@ from irl.policy_features import (
     single_state_features,
 )
 from sumo_net.errors import InputError
+from sumo_net.files import atomic_write
 
 
 @dataclass(frozen=True)
@@ -60,18 +61,14 @@ class LinearGaussianPolicy:
 
     def save(self, path: str | Path) -> None:
         """Write θ, σ and the feature constants to a `.npz` (atomically), with `info` as JSON inside."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f".{path.name}.partial.npz")
-        np.savez(
-            partial,
-            theta=self.theta,
-            sigma=np.float64(self.sigma),
-            feature_names=np.array(NAMES),
-            features=json.dumps(self.features.as_dict()),
-            info=json.dumps(self.info, default=float),
-        )
-        partial.replace(path)
+        arrays = {
+            "theta": self.theta,
+            "sigma": np.float64(self.sigma),
+            "feature_names": np.array(NAMES),
+            "features": json.dumps(self.features.as_dict()),
+            "info": json.dumps(self.info, default=float),
+        }
+        atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)
 
     @staticmethod
     def load(path: str | Path) -> LinearGaussianPolicy:

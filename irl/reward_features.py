@@ -34,7 +34,7 @@ import numpy as np
 
 from sumo_net.dynamics import G, Value
 from sumo_net.env import OBS_FIELDS, STATE_FIELDS
-from sumo_net.errors import InputError
+from sumo_net.errors import InputError, check_known_keys
 from sumo_net.trajectory import Trajectory
 
 FEATURE_SETS = ("paper", "smooth")
@@ -96,13 +96,7 @@ class RewardConfig:
 
         Raises `InputError` (a ValueError) naming an unknown key and the known ones, or a bad value.
         """
-        known = [f.name for f in fields(RewardConfig)]
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise InputError(
-                f"unknown reward config key(s) {', '.join(map(repr, unknown))} "
-                f"(known: {', '.join(known)})"
-            )
+        check_known_keys(values, [f.name for f in fields(RewardConfig)], "reward config key(s)")
         return RewardConfig(**values)
 
     @staticmethod

@@ -11,13 +11,14 @@ from pathlib import Path
 from typing import IO, Any
 
 
-def atomic_write(path: str | Path, write: Callable[[IO[str]], Any]) -> Path:
-    """Call `write(file)` on a temporary text file beside `path`, then rename it to `path`."""
+def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = False) -> Path:
+    """Call `write(file)` on a temporary file beside `path` (text, or bytes when `binary`: numpy's
+    savez, torch.save, a figure), then rename it to `path`; on failure nothing is left behind."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
     try:
-        with os.fdopen(handle, "w", newline="") as f:
+        with os.fdopen(handle, "wb") if binary else os.fdopen(handle, "w", newline="") as f:
             write(f)
         os.chmod(temporary, 0o644)
         os.replace(temporary, path)
@@ -38,16 +39,10 @@ def write_csv(path: str | Path, table: Any) -> Path:
 
 
 def save_figure(fig: Any, out: str | Path, dpi: int = 110) -> Path:
-    """Write a matplotlib figure as PNG atomically (temporary file, then rename), and close it."""
+    """Write a matplotlib figure as PNG atomically, and close it."""
     import matplotlib.pyplot as plt
 
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(f".{out.name}.partial.png")
     try:
-        fig.savefig(partial, dpi=dpi)
-        partial.replace(out)
+        return atomic_write(out, lambda f: fig.savefig(f, dpi=dpi, format="png"), binary=True)
     finally:
         plt.close(fig)
-        partial.unlink(missing_ok=True)
-    return out
