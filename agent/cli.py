@@ -109,8 +109,13 @@ def _train(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from agent.validate import validate
 
+    budgets = {"round_trip_iterations": args.round_trip_iterations, "samples": args.samples}
     validate(
-        args.out, iterations=args.iterations, samples=args.samples, seed=args.seed, workers=args.workers
+        args.out,
+        iterations=args.iterations,
+        seed=args.seed,
+        workers=args.workers,
+        **{name: value for name, value in budgets.items() if value is not None},
     )
 
 
@@ -163,9 +168,16 @@ def build_parser() -> Parser:
     check_al.add_argument(
         "--out", type=Path, default=Path("runs/validate"), help="folder for the tables"
     )
-    check_al.add_argument("--iterations", type=int, default=60, help="REINFORCE iterations at most")
     check_al.add_argument(
-        "--samples", type=int, default=500, help="episodes GIRL gets in the round trip"
+        "--iterations", type=int, default=60, help="behaviour round trip: REINFORCE iterations at most"
+    )
+    check_al.add_argument(
+        "--round-trip-iterations",
+        type=int,
+        help="reward round trip: REINFORCE iterations, all run (default 300)",
+    )
+    check_al.add_argument(
+        "--samples", type=int, help="reward round trip: episodes GIRL gets (default 5000)"
     )
     check_al.add_argument("--seed", type=int, default=0)
     check_al.add_argument("--workers", type=int, default=2)

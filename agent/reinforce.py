@@ -1,10 +1,11 @@
 """REINFORCE from the expert (the paper's section IV-D): the linear-Gaussian policy on φ(s), started at
 θ_E, improved on the reward r = ωᵀϕ(s) with the G(PO)MDP gradient.
 
-Per iteration: 50 trajectories of the stochastic policy (σ held fixed) from 60 km/h on the rollout
-workers, the policy gradient ∇θ E[Σ_t γ^t r_t] by G(PO)MDP with its variance-minimising baseline —
-the very estimator GIRL uses (`irl.girl.jacobian` on the one reward column ωᵀϕ, tail included) — and an
-Adam ascent step (the paper's Table I: learning rate 0.001, γ = 0.995).
+Per iteration: 50 trajectories of the stochastic policy (σ held fixed) on the rollout workers, the
+policy gradient ∇θ E[Σ_t γ^t r_t] by G(PO)MDP with its variance-minimising baseline — the very
+estimator GIRL uses (`irl.girl.jacobian` on the one reward column ωᵀϕ, tail included; optionally a
+baseline per start speed, `distinct_starts`) — and an Adam ascent step (the paper's Table I: learning
+rate 0.001, γ = 0.995).
 
 Convergence: the paper stops when "the gradient is close to 0", but a Monte-Carlo gradient never is
 (DESIGN.md: Adam's plateau at lr 1e-3 is the noise floor). We stop when the mean return over the last
@@ -30,6 +31,7 @@ from irl.linear_gaussian import gaussian_score
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import features_from_rows
 from sumo_net.env import STATE_FIELDS
+from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
 from sumo_net.rollout import Case, RolloutPool
 from sumo_net.trajectory import Trajectory, success
@@ -56,15 +58,55 @@ class ReinforceConfig:
     """Relative improvement of the windowed mean return below which REINFORCE has converged."""
     success_target: float = 0.9
     """Share of sampled episodes that must be successes to call it converged."""
+    stop_when_converged: bool = True
+    """False: run all `max_iterations`. The reward round trip needs it: a relative 0.2 % of a return
+    near −100 stops at the first plateau, far from the optimum GIRL assumes."""
     initial_speeds: tuple[float, float] = (30.0 / 3.6, 70.0 / 3.6)
-    """Training starts (m/s), drawn uniformly per episode. The paper trains at a fixed 60 km/h (the
-    limit): (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's
-    fixed reward the policy then settles from 70 km/h in 6.8 s (> 5 s, a failure); with 30–70 km/h
-    it settles in 4.7 s and succeeds from every start (measured: tests/test_reinforce.py, slow)."""
+    """Range of the training starts (m/s). The paper trains at a fixed 60 km/h (the limit):
+    (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's fixed
+    reward the policy then settles from 70 km/h in 6.8 s (> 5 s, a failure); with 30–70 km/h it
+    settles in 4.7 s and succeeds from every start (measured: tests/test_reinforce.py, slow)."""
+    distinct_starts: int = 0
+    """0: each episode's start is drawn uniformly from `initial_speeds`, with one baseline for the
+    batch (the paper's estimator). k ≥ 1: k start speeds evenly spaced over `initial_speeds`, each
+    run by an equal share (≥ 2) of the episodes and given its own baseline (`irl.girl.jacobian`'s
+    groups). Most of the spread of the returns is the start's, and a baseline per start removes it
+    (`bench/girl_study.md`: 6.7× less noise at θ_E); `apprentice validate`'s round trip, which needs
+    a tight optimum, uses 5. Not the default: on the rewards here the sharper ascent finds what the
+    reward prefers over `sumo_net.success` (on the paper's fixed reward: from 70 km/h a 9.5 s
+    settle, a failure, for a better return, −83.4 against −84.9 at θ_E). A baseline from its own 10
+    episodes shrinks the estimate (× 0.75 on `tests/test_girl.py`'s LQR, × 0.95 at 50), which
+    Adam's scale-free steps do not feel."""
     scenario: str | None = None
     """Training road (None: the shipped default)."""
     seed: int = 0
     workers: int = 2
+
+    def __post_init__(self) -> None:
+        if self.distinct_starts == 0:
+            return
+        repeats, rest = divmod(self.episodes_per_iteration, max(self.distinct_starts, 1))
+        if self.distinct_starts < 0 or rest or repeats < 2:
+            raise InputError(
+                f"reinforce episodes_per_iteration ({self.episodes_per_iteration}) must be a multiple"
+                f" of distinct_starts ({self.distinct_starts}), at least 2 episodes per start"
+            )
+
+    def cases(self, iteration: int) -> list[Case]:
+        """The episodes of one iteration (see `distinct_starts`), every one with its own seed."""
+        n = self.episodes_per_iteration
+        if self.distinct_starts:
+            speeds = np.repeat(
+                np.linspace(*self.initial_speeds, self.distinct_starts), n // self.distinct_starts
+            )
+        else:
+            speeds = np.random.default_rng([self.seed, iteration]).uniform(*self.initial_speeds, n)
+        first_seed = self.seed * 1_000_003 + iteration * 1000
+        return [Case(float(v0), first_seed + i, self.scenario) for i, v0 in enumerate(speeds)]
+
+    def baseline_groups(self, cases: list[Case]) -> np.ndarray | None:
+        """The episodes' baseline groups: their start speeds with `distinct_starts`, else one group."""
+        return np.array([case.initial_speed for case in cases]) if self.distinct_starts else None
 
 
 class Adam:
@@ -87,9 +129,15 @@ class Adam:
 
 
 def policy_gradient(
-    trajectories: list[Trajectory], policy: LinearGaussianPolicy, reward: Reward, gamma: float
+    trajectories: list[Trajectory],
+    policy: LinearGaussianPolicy,
+    reward: Reward,
+    gamma: float,
+    groups: np.ndarray | None = None,
 ) -> np.ndarray:
-    """∇θ E[Σ_t γ^t r_t] (d,) by G(PO)MDP with its optimal baseline: `irl.girl.jacobian` on r = ωᵀϕ."""
+    """∇θ E[Σ_t γ^t r_t] (d,) by G(PO)MDP with its optimal baseline: `irl.girl.jacobian` on r = ωᵀϕ.
+
+    `groups` (N,): episodes with equal labels (the same start) share a baseline."""
     scores, rewards = [], []
     for trajectory in trajectories:
         rows = {name: trajectory.states[:-1, i] for i, name in enumerate(STATE_FIELDS)}
@@ -98,7 +146,7 @@ def policy_gradient(
         rewards.append(reward.rewards(trajectory, gamma)[:, None])
     padded_scores, mask = pad(scores)
     padded_rewards, _ = pad(rewards)
-    return jacobian(padded_scores, padded_rewards, gamma, mask=mask)[:, 0]
+    return jacobian(padded_scores, padded_rewards, gamma, mask=mask, groups=groups)[:, 0]
 
 
 def _converged(log: list[dict], config: ReinforceConfig) -> bool:
@@ -137,15 +185,15 @@ def train_reinforce(
         total=config.max_iterations, initial=len(log), desc="REINFORCE", unit="it", disable=not progress
     )
     with RolloutPool(config.workers) as pool:
-        while len(log) < config.max_iterations and not _converged(log, config):
+        while len(log) < config.max_iterations and not (
+            config.stop_when_converged and _converged(log, config)
+        ):
             iteration = len(log)
             start = time.perf_counter()
-            rng = np.random.default_rng([config.seed, iteration])
-            speeds = rng.uniform(*config.initial_speeds, config.episodes_per_iteration)
-            first_seed = config.seed * 1_000_003 + iteration * 1000
-            cases = [Case(float(v0), first_seed + i, config.scenario) for i, v0 in enumerate(speeds)]
+            cases = config.cases(iteration)
             trajectories = pool.run(policy, cases)
-            gradient = policy_gradient(trajectories, policy, reward, config.gamma)
+            groups = config.baseline_groups(cases)
+            gradient = policy_gradient(trajectories, policy, reward, config.gamma, groups)
             feature_returns = np.mean(
                 [reward.feature_returns(t, config.gamma) for t in trajectories], axis=0
             )

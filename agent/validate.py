@@ -1,7 +1,8 @@
 """`apprentice validate`: does apprenticeship learning work on our task? Two round trips.
 
 - Reward round trip: pick ω*, train REINFORCE on it to convergence, sample episodes of that stochastic
-  policy, run GIRL on them and compare ω̂ with ω* (L2), for both feature sets; with GIRL's conditioning
+  policy from REINFORCE's start speeds, run GIRL on them (a baseline per start speed) and compare ω̂
+  with ω* (L2), for both feature sets; with GIRL's conditioning
   and the policy's residual gradient under ω* (‖J ω*‖ relative to ‖J‖), which says how stationary the
   "expert" really was. DESIGN.md's feasibility run got L2 ≈ 0.4–0.8: the Jacobian is ill-conditioned.
 - Behaviour round trip (what apprenticeship learning promises): for each style, demos → expert policy
@@ -24,7 +25,6 @@ from agent.tables import markdown_table
 from irl.demos import DemoSet, EpisodeInfo, demo_meta
 from irl.expert import fit_expert
 from irl.experts import generate, plan_episodes
-from irl.girl import jacobian
 from irl.girl_data import GIRL_GAMMA, fit_girl, inputs_from_episodes
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
@@ -36,6 +36,12 @@ STYLES = ("normal", "aggressive", "conservative")
 STYLE_METRICS = ("cruise_ratio", "peak_braking", "stop_distance", "time_to_stop")
 TRUE_WEIGHTS = (0.6, 0.1, 0.3)
 """ω* of the reward round trip."""
+ROUND_TRIP_ITERATIONS = 300
+"""REINFORCE's iterations on ω* in the reward round trip, all of them run (no convergence rule)."""
+ROUND_TRIP_SAMPLES = 5000
+"""Episodes GIRL gets in the reward round trip (1000 per start speed)."""
+ROUND_TRIP_BOOTSTRAP = 20
+"""Episode-bootstrap resamples for the recovered weights' 5–95 % intervals."""
 
 
 def style_metrics(trajectories: list[Trajectory]) -> dict[str, float]:
@@ -68,30 +74,35 @@ def make_demos(
 def reward_round_trip(
     pool: RolloutPool, out: Path, iterations: int, samples: int, seed: int
 ) -> pd.DataFrame:
-    """ω* → REINFORCE → samples → GIRL → ω̂, for both feature sets."""
+    """ω* → REINFORCE → samples → GIRL → ω̂, for both feature sets.
+
+    REINFORCE runs all `iterations` with a baseline per start speed: GIRL assumes a stationary
+    expert, and both the convergence rule (which stops at the first plateau) and one baseline for
+    all starts (6.7× the gradient noise) leave the policy far from it. The samples come from the
+    same start speeds, and GIRL gets a baseline per start speed too."""
     demos, _ = make_demos(pool, "normal", 150, seed)
     expert = fit_expert(demos, "good").policy
     records = []
     for features in ("paper", "smooth"):
         truth = Reward(np.array(TRUE_WEIGHTS), features)
-        config = ReinforceConfig(max_iterations=iterations, seed=seed)
-        policy, log = train_reinforce(
-            config, truth, expert, out / f"round_trip_{features}", progress=False
+        config = ReinforceConfig(
+            max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed
         )
-        starts = np.random.default_rng(seed).uniform(*config.initial_speeds, samples)
+        policy, log = train_reinforce(config, truth, expert, out / f"round_trip_{features}")
+        speeds = np.linspace(*config.initial_speeds, config.distinct_starts)
+        starts = np.repeat(speeds, -(-samples // config.distinct_starts))[:samples]
         cases = [Case(float(v0), seed=10_000 + i) for i, v0 in enumerate(starts)]
         trajectories = pool.run(policy, cases, progress=f"samples ({features})")
         inputs = inputs_from_episodes(trajectories, policy, features, gamma=config.gamma)
-        result = fit_girl(inputs, config.gamma)
-        residual = jacobian(inputs.scores, inputs.features, config.gamma, mask=inputs.mask)
-        relative_residual = (
-            np.linalg.norm(residual @ truth.weights) / np.linalg.norm(residual, axis=0).max()
-        )
+        result = fit_girl(inputs, config.gamma, ROUND_TRIP_BOOTSTRAP, seed, groups=starts)
+        residual = result.jacobian @ truth.weights
+        relative_residual = np.linalg.norm(residual) / np.linalg.norm(result.jacobian, axis=0).max()
         records.append(
             {
                 "features": features,
                 "true": list(TRUE_WEIGHTS),
                 "recovered": result.weights.round(3).tolist(),
+                "interval_5_95": result.intervals.round(3).tolist(),
                 "l2": float(np.linalg.norm(result.weights - truth.weights)),
                 "conditioning": float(result.singular_values[-1] / result.singular_values[0]),
                 "residual_gradient": float(relative_residual),
@@ -151,12 +162,20 @@ def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: in
 
 
 def validate(
-    out: str | Path, iterations: int = 60, samples: int = 500, seed: int = 0, workers: int = 2
+    out: str | Path,
+    iterations: int = 60,
+    round_trip_iterations: int = ROUND_TRIP_ITERATIONS,
+    samples: int = ROUND_TRIP_SAMPLES,
+    seed: int = 0,
+    workers: int = 2,
 ) -> None:
-    """Both round trips; tables to `out` (CSV and Markdown) and to the terminal."""
+    """Both round trips; tables to `out` (CSV and Markdown) and to the terminal.
+
+    `iterations`: the behaviour round trip's REINFORCE budget (it stops at convergence, as in
+    `make train`); `round_trip_iterations`: the reward round trip's, run in full."""
     out = Path(out)
     with RolloutPool(workers) as pool:
-        rewards = reward_round_trip(pool, out, iterations, samples, seed)
+        rewards = reward_round_trip(pool, out, round_trip_iterations, samples, seed)
         behaviour = behaviour_round_trip(pool, out, iterations, seed)
     write_csv(out / "reward_round_trip.csv", rewards)
     write_csv(out / "behaviour_round_trip.csv", behaviour)

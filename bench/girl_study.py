@@ -14,12 +14,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agent.reinforce import ReinforceConfig, policy_gradient
+from agent.reward import Reward
+from agent.validate import TRUE_WEIGHTS
 from bench.pipeline_cost import girl_timing
 from irl.demos import DemoSet, EpisodeInfo, demo_meta
 from irl.expert import fit_expert
 from irl.experts import generate, plan_episodes
 from irl.girl_data import fit_girl, girl_inputs
-from sumo_net import DEFAULT_SCENARIO, RolloutPool, Scenario
+from irl.policy import LinearGaussianPolicy
+from sumo_net import DEFAULT_SCENARIO, Case, RolloutPool, Scenario
 
 HERE = Path(__file__).resolve().parent
 
@@ -50,17 +54,45 @@ def cell(d: dict) -> str:
     return " ".join(f"{x:.3f} [{lo:.3f}, {hi:.3f}]" for x, (lo, hi) in zip(w, iv, strict=True))
 
 
+def baseline_noise(
+    pool: RolloutPool, expert, batches: int = 6, per_speed: int = 50, speeds_kmh=range(30, 71, 5)
+) -> dict:
+    """Spread of REINFORCE's policy gradient at θ_E (σ = REINFORCE's, reward ω* of the round trip,
+    `smooth`) over independent batches of `per_speed` episodes from each start speed: one baseline
+    for the batch against a baseline per start speed (`irl.girl.jacobian`'s groups)."""
+    config = ReinforceConfig()
+    policy = LinearGaussianPolicy(expert.theta, config.sigma, expert.features)
+    reward = Reward(np.array(TRUE_WEIGHTS), "smooth")
+    starts = np.repeat(np.array(list(speeds_kmh), dtype=float) / 3.6, per_speed)
+    gradients = {"one baseline": [], "a baseline per start speed": []}
+    for batch in range(batches):
+        cases = [Case(float(v0), seed=batch * 100_000 + i) for i, v0 in enumerate(starts)]
+        trajectories = pool.run(policy, cases)
+        for name, groups in zip(gradients, (None, starts), strict=True):
+            gradients[name].append(policy_gradient(trajectories, policy, reward, config.gamma, groups))
+    noise = {}
+    for name, values in gradients.items():
+        values = np.array(values)
+        spread = np.sum((values - values.mean(axis=0)) ** 2, axis=1).sum() / (batches - 1)
+        noise[name] = {
+            "norm_of_mean": float(np.linalg.norm(values.mean(axis=0))),
+            "noise": float(np.sqrt(spread)),
+        }
+    return {"episodes_per_batch": int(starts.size), "batches": batches, **noise}
+
+
 def main() -> None:
     results: dict = {"sources": {}, "styles": {}, "timing": {}}
     lines = [
         "## GIRL on the default set (normal style, 150 episodes, 30 bad)",
         "",
-        "| features | source | ω (stop, speed, comfort), 5–95 % bootstrap | column norms | σ_n/σ_1 |",
+        "| features | source | ω (stop, speed, comfort) with 5–95 % bootstrap | column norms"
+        " | σ_min/σ_max |",
         "|---|---|---|---|---|",
     ]
     with RolloutPool(2) as pool:
         default = demo_set(pool, "normal")
-        policy = fit_expert(default, "good").policy
+        policy = policy_of_default = fit_expert(default, "good").policy
         for features in ("paper", "smooth"):
             for source in ("demos", "rollouts"):
                 inputs = girl_inputs(default, policy, features, source, pool=pool)
@@ -94,6 +126,24 @@ def main() -> None:
                 lines.append(
                     f"- {subset}: {a} vs {b}: {'yes, on ' + str(disjoint) if disjoint else 'no'}"
                 )
+    with RolloutPool(2) as pool:
+        results["baseline_noise"] = noise = baseline_noise(pool, policy_of_default)
+    one, per_start = noise["one baseline"]["noise"], noise["a baseline per start speed"]["noise"]
+    lines += [
+        "",
+        f"## REINFORCE's gradient at θ_E: noise over {noise['batches']} batches of"
+        f" {noise['episodes_per_batch']} episodes (9 start speeds; ω* of the round trip, smooth)",
+        "",
+        "| baseline | ‖mean gradient‖ | noise (rms of ‖g − mean‖) |",
+        "|---|---|---|",
+    ]
+    for name in ("one baseline", "a baseline per start speed"):
+        lines.append(f"| {name} | {noise[name]['norm_of_mean']:.2f} | {noise[name]['noise']:.2f} |")
+    lines += [
+        "",
+        f"A baseline per start speed: {one / per_start:.1f}× less noise, the accuracy of"
+        f" {(one / per_start) ** 2:.0f}× the episodes.",
+    ]
     timing = girl_timing(default)
     results["timing"] = {f"{scale}x": timing[f"girl_{scale}x"] for scale in (1, 10)}
     lines += ["", "## GIRL's time (no bootstrap)", "", "| steps | seconds |", "|---|---|"]

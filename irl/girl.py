@@ -23,6 +23,17 @@ score ∇θ log π(a_t | s_t) supplied by the caller:
 The baselines are estimated from the same batch, as GIRL's authors do. Where a denominator is 0 the
 baseline is 0.
 
+Grouped baselines (``groups``): a baseline may depend on anything fixed before the first action, so
+episodes that share an initial state (e.g. the same start speed) may get their own baselines b_t^g,
+each computed from its group as above, and the estimate stays unbiased,
+      J = 1/N Σ_g Σ_{n∈g} Σ_κ credit_{n,κ} ⊙ (gain_{n,κ} − b^g_κ).
+On our task most of a return's spread between episodes is the start speed's (a 70 km/h start is a
+longer, costlier drive than a 30 km/h one), which one baseline for all cannot remove: with 9 start
+speeds, 50 episodes each, the per-speed baselines cut the noise of REINFORCE's gradient at θ_E 6.7×
+(the accuracy of 45× the episodes; `bench/girl_study.md`). A baseline estimated from its own batch
+holds each episode's own return, which shrinks the estimate by about 2.5/n for a group of n (on the
+LQR of `tests/test_girl.py`: × 0.75 at n = 10, × 0.95 at 50, × 1.00 at 1000): keep groups large.
+
 Episodes of different lengths are padded to a common T and marked by a mask. A padded step is
 treated as a step in an absorbing state with zero score and zero reward: its entries are replaced by
 zeros before any arithmetic, the cumulative score carries its last value, and the G(PO)MDP baseline
@@ -86,6 +97,7 @@ def jacobian(
     mask: np.ndarray | None = None,
     estimator: Estimator = "gpomdp",
     baseline: bool = True,
+    groups: np.ndarray | None = None,
 ) -> np.ndarray:
     """Estimate the policy gradient of each feature's expected discounted sum.
 
@@ -98,16 +110,19 @@ def jacobian(
         mask: (N, T) 1 where the step exists, 0 for padding; None: every step exists.
         estimator: "gpomdp" (G(PO)MDP) or "reinforce".
         baseline: subtract the variance-minimising baseline (see the module docstring).
+        groups: (N,) labels; episodes with equal labels (e.g. the same start speed) share a baseline,
+            computed from that group alone. None: one baseline for all.
 
     Returns:
         (d, q) Jacobian J, J[:, i] = ∇θ E[Σ_t γ^t ϕ_i(s_t, a_t)].
 
     Raises:
-        ValueError: on mismatched shapes, non-finite unmasked entries, an unknown estimator or
-            γ outside (0, 1].
+        ValueError: on mismatched shapes, non-finite unmasked entries, an unknown estimator,
+            γ outside (0, 1] or `groups` not of length N.
     """
     scores, rewards = _prepared(scores, features, gamma, mask, estimator)
-    return _estimate(scores, rewards, estimator, baseline)
+    credit, gain = _credit_and_gain(scores, rewards, estimator)
+    return _likelihood_ratio(credit, gain, baseline, _group_labels(groups, len(credit)))
 
 
 def recover(
@@ -119,6 +134,7 @@ def recover(
     baseline: bool = True,
     n_bootstrap: int = 0,
     seed: int | None = None,
+    groups: np.ndarray | None = None,
 ) -> GirlResult:
     """Recover reward weights ω with GIRL: argmin over the simplex of ‖J ω‖².
 
@@ -131,6 +147,7 @@ def recover(
         baseline: use the variance-minimising baselines.
         n_bootstrap: number of episode-bootstrap resamples for the intervals; 0 for none.
         seed: seed of ``numpy.random.default_rng`` for the resampling.
+        groups: (N,) baseline groups (see :func:`jacobian`); a resampled episode keeps its group.
 
     Returns:
         :class:`GirlResult`. The bootstrap keeps the full-data dropped set in every resample (the
@@ -144,7 +161,9 @@ def recover(
     if int(n_bootstrap) != n_bootstrap or n_bootstrap < 0:
         raise ValueError(f"n_bootstrap must be a non-negative integer, got {n_bootstrap}")
     step_scores, rewards = _prepared(scores, features, gamma, mask, estimator)
-    jac = _estimate(step_scores, rewards, estimator, baseline)
+    credit, gain = _credit_and_gain(step_scores, rewards, estimator)
+    labels = _group_labels(groups, len(credit))
+    jac = _likelihood_ratio(credit, gain, baseline, labels)
     norms = np.linalg.norm(jac, axis=0)
     largest = float(norms.max())
     if largest == 0.0:
@@ -155,9 +174,7 @@ def recover(
     kept_columns = jac[:, kept] / norms[kept]
     intervals = None
     if n_bootstrap > 0:
-        intervals = _bootstrap_intervals(
-            step_scores, rewards, estimator, baseline, kept, int(n_bootstrap), seed
-        )
+        intervals = _bootstrap_intervals(credit, gain, labels, baseline, kept, int(n_bootstrap), seed)
     return GirlResult(
         weights=weights,
         jacobian=jac,
@@ -218,9 +235,14 @@ def _validated_mask(mask: np.ndarray | None, shape: tuple[int, int]) -> np.ndarr
     return mask.astype(bool)
 
 
-def _estimate(scores: np.ndarray, rewards: np.ndarray, estimator: str, baseline: bool) -> np.ndarray:
-    """Jacobian (d, q) from zero-padded scores (N, T, d) and discounted rewards (N, T, q)."""
-    return _likelihood_ratio(*_credit_and_gain(scores, rewards, estimator), baseline)
+def _group_labels(groups: np.ndarray | None, n_episodes: int) -> np.ndarray:
+    """(N,) group indices 0..G−1 of the episodes; all 0 without groups."""
+    if groups is None:
+        return np.zeros(n_episodes, dtype=int)
+    groups = np.asarray(groups)
+    if groups.shape != (n_episodes,):
+        raise ValueError(f"groups must hold one label per episode ({n_episodes}), got {groups.shape}")
+    return np.unique(groups, return_inverse=True)[1]
 
 
 def _credit_and_gain(
@@ -237,19 +259,23 @@ def _credit_and_gain(
     return scores.sum(axis=1, keepdims=True), rewards.sum(axis=1, keepdims=True)
 
 
-def _likelihood_ratio(credit: np.ndarray, gain: np.ndarray, baseline: bool) -> np.ndarray:
-    """J[k, i] = 1/N Σ_n Σ_κ credit_{n,κ,k} (gain_{n,κ,i} − b_{κ,k,i}).
+def _likelihood_ratio(
+    credit: np.ndarray, gain: np.ndarray, baseline: bool, labels: np.ndarray
+) -> np.ndarray:
+    """J[k, i] = 1/N Σ_n Σ_κ credit_{n,κ,k} (gain_{n,κ,i} − b^{g(n)}_{κ,k,i}).
 
-    Shapes: credit (N, K, d), gain (N, K, q) -> (d, q).
-    b_{κ,k,i} = Σ_n credit² gain / Σ_n credit² (0 where the denominator is 0), and the baseline
-    term is Σ_κ (Σ_n credit_{n,κ,k}) b_{κ,k,i}.
+    Shapes: credit (N, K, d), gain (N, K, q), labels (N,) group indices -> (d, q).
+    b^g_{κ,k,i} = Σ_{n∈g} credit² gain / Σ_{n∈g} credit² (0 where the denominator is 0), and group
+    g's baseline term is Σ_κ (Σ_{n∈g} credit_{n,κ,k}) b^g_{κ,k,i}.
     """
     n_episodes, _, d = credit.shape
     jac = credit.reshape(-1, d).T @ gain.reshape(-1, gain.shape[2])
     if baseline:
-        squared = credit**2
-        b = _ratio(np.matmul(squared.transpose(1, 2, 0), gain.transpose(1, 0, 2)), squared.sum(0))
-        jac = jac - np.sum(credit.sum(axis=0)[:, :, None] * b, axis=0)
+        for group in range(labels.max() + 1):
+            c, r = credit[labels == group], gain[labels == group]
+            squared = c**2
+            b = _ratio(np.matmul(squared.transpose(1, 2, 0), r.transpose(1, 0, 2)), squared.sum(0))
+            jac = jac - np.sum(c.sum(axis=0)[:, :, None] * b, axis=0)
     return jac / n_episodes
 
 
@@ -268,9 +294,9 @@ def _weights(jac: np.ndarray, kept: np.ndarray) -> np.ndarray:
 
 
 def _bootstrap_intervals(
-    scores: np.ndarray,
-    rewards: np.ndarray,
-    estimator: str,
+    credit: np.ndarray,
+    gain: np.ndarray,
+    labels: np.ndarray,
     baseline: bool,
     kept: np.ndarray,
     n_bootstrap: int,
@@ -278,13 +304,14 @@ def _bootstrap_intervals(
 ) -> np.ndarray:
     """5 %–95 % percentile intervals (q, 2) of ω over resamples of the N episodes with replacement.
 
-    Each resample re-estimates J (baselines included) and solves on the full-data kept set.
+    Each resample re-estimates J (baselines included, each episode in its own group) and solves on
+    the full-data kept set.
     """
     rng = np.random.default_rng(seed)
-    credit, gain = _credit_and_gain(scores, rewards, estimator)
     n_episodes = credit.shape[0]
     samples = np.empty((n_bootstrap, gain.shape[2]))
     for b in range(n_bootstrap):
         index = rng.integers(0, n_episodes, size=n_episodes)
-        samples[b] = _weights(_likelihood_ratio(credit[index], gain[index], baseline), kept)
+        jac = _likelihood_ratio(credit[index], gain[index], baseline, labels[index])
+        samples[b] = _weights(jac, kept)
     return np.percentile(samples, [5.0, 95.0], axis=0).T

@@ -42,9 +42,9 @@ def optimal_gains(omega: np.ndarray) -> np.ndarray:
 
 
 def simulate_lqr(
-    omega: np.ndarray, n_episodes: int, seed: int
+    omega: np.ndarray, n_episodes: int, seed: int, x0: np.ndarray | float = X0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Episodes of the noisy optimal expert u_j ~ N(θ_j x_j, 0.1) from x₀ = 10·1.
+    """Episodes of the noisy optimal expert u_j ~ N(θ_j x_j, 0.1) from x₀ = 10·1 (or x0 (N,) each).
 
     Returns:
         scores (N, T, n) = (u − θx) x / 0.1, features (N, T, n) ϕ_i = −(xᵀQ_i x + uᵀR_i u), and θ.
@@ -53,7 +53,7 @@ def simulate_lqr(
     theta = optimal_gains(omega)
     q_diag, r_diag = cost_matrices(n)
     rng = np.random.default_rng(seed)
-    x = np.full((n_episodes, n), X0)
+    x = np.ones((n_episodes, n)) * np.reshape(x0, (-1, 1))
     scores = np.empty((n_episodes, HORIZON, n))
     features = np.empty((n_episodes, HORIZON, n))
     for t in range(HORIZON):
@@ -65,13 +65,13 @@ def simulate_lqr(
     return scores, features, theta
 
 
-def exact_expected_features(theta: np.ndarray) -> np.ndarray:
+def exact_expected_features(theta: np.ndarray, x0: float = X0) -> np.ndarray:
     """E[Σ_{t<T} γ^t ϕ_i] (n,) under u_j ~ N(θ_j x_j, 0.1), from the exact second moments.
 
     m_{t+1} = (1 + θ)² m_t + σ², m_0 = x₀², E[u²] = θ² m + σ².
     """
     q_diag, r_diag = cost_matrices(theta.size)
-    m = np.full(theta.size, X0**2)
+    m = np.full(theta.size, x0**2)
     total = np.zeros(theta.size)
     for t in range(HORIZON):
         total -= GAMMA**t * (q_diag @ m + r_diag @ (theta**2 * m + NOISE_VARIANCE))
@@ -79,13 +79,13 @@ def exact_expected_features(theta: np.ndarray) -> np.ndarray:
     return total
 
 
-def exact_jacobian(theta: np.ndarray, step: float = 1e-6) -> np.ndarray:
+def exact_jacobian(theta: np.ndarray, step: float = 1e-6, x0: float = X0) -> np.ndarray:
     """∂/∂θ_k E[Σ_t γ^t ϕ_i] (d, q) by central differences of the exact expectation."""
     rows = []
     for k in range(theta.size):
         shift = np.eye(theta.size)[k] * step
         rows.append(
-            (exact_expected_features(theta + shift) - exact_expected_features(theta - shift))
+            (exact_expected_features(theta + shift, x0) - exact_expected_features(theta - shift, x0))
             / (2.0 * step)
         )
     return np.array(rows)
@@ -167,6 +167,41 @@ def test_jacobian_matches_exact_lqr_gradient_and_baseline_reduces_its_variance(
         standard_errors[use_baseline] = terms.std(axis=0, ddof=1) / np.sqrt(N_EPISODES)
         assert np.all(np.abs(estimate - exact) < 5.0 * standard_errors[use_baseline])
     assert np.all(standard_errors[True] < standard_errors[False])
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS)
+def test_grouped_baselines_are_unbiased_and_remove_the_spread_between_start_states(
+    estimator: str,
+) -> None:
+    # Half the episodes start at x₀ = 3, half at x₀ = 15: the returns differ mostly by the start.
+    omega = TRUE_WEIGHTS[3]
+    starts = np.repeat([3.0, 15.0], N_EPISODES // 2)
+    scores, features, theta = simulate_lqr(omega, N_EPISODES, seed=6, x0=starts)
+    exact = 0.5 * (exact_jacobian(theta, x0=3.0) + exact_jacobian(theta, x0=15.0))
+    errors = {}
+    for groups in (None, starts):
+        estimate = jacobian(scores, features, GAMMA, estimator=estimator, groups=groups)
+        errors[groups is None] = np.linalg.norm(estimate - exact) / np.linalg.norm(exact)
+    assert errors[False] < 0.15  # seeds 0–5: 0.02–0.11 with groups, 0.47–1.5 without
+    assert errors[False] < 0.25 * errors[True]
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS)
+def test_grouped_jacobian_is_the_size_weighted_mean_of_each_groups_own(estimator: str) -> None:
+    rng = np.random.default_rng(8)
+    scores, features = rng.normal(size=(12, 7, 3)), rng.normal(size=(12, 7, 2))
+    groups = np.array(list("abcabcaabbcc"))
+    parts = [
+        np.sum(groups == g)
+        * jacobian(scores[groups == g], features[groups == g], 0.9, estimator=estimator)
+        for g in "abc"
+    ]
+    grouped = jacobian(scores, features, 0.9, estimator=estimator, groups=groups)
+    np.testing.assert_allclose(grouped, sum(parts) / 12, rtol=1e-12, atol=1e-12)
+    one_group = jacobian(scores, features, 0.9, estimator=estimator, groups=np.zeros(12))
+    np.testing.assert_allclose(one_group, jacobian(scores, features, 0.9, estimator=estimator))
+    with pytest.raises(ValueError, match="one label per episode"):
+        jacobian(scores, features, 0.9, groups=groups[:5])
 
 
 @pytest.mark.parametrize("baseline", [True, False])

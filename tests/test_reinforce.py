@@ -31,17 +31,34 @@ def logs_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
     pd.testing.assert_frame_equal(a.drop(columns="seconds"), b.drop(columns="seconds"))
 
 
-def test_short_run_writes_log_checkpoint_and_policy(expert, tmp_path):
-    policy, log = train_reinforce(short(), PAPER_REWARD, expert, tmp_path / "a", progress=False)
+@pytest.mark.parametrize("distinct_starts", [0, 5])
+def test_short_run_writes_log_checkpoint_and_policy(expert, tmp_path, distinct_starts):
+    config = short(distinct_starts=distinct_starts)
+    policy, log = train_reinforce(config, PAPER_REWARD, expert, tmp_path / "a", progress=False)
     assert len(log) == 4
     assert {"mean_return", "gradient_norm", "success_rate", "return_stop", "return_speed",
             "return_comfort"} <= set(log.columns)  # fmt: skip
     for name in ("config.json", "reinforce_log.csv", "reinforce_state.npz", "reinforce_policy.npz"):
         assert (tmp_path / "a" / name).exists(), name
     assert not np.array_equal(policy.theta, expert.theta)
-    again, log_again = train_reinforce(short(), PAPER_REWARD, expert, tmp_path / "b", progress=False)
+    again, log_again = train_reinforce(config, PAPER_REWARD, expert, tmp_path / "b", progress=False)
     logs_equal(log, log_again)
     np.testing.assert_array_equal(policy.theta, again.theta)
+
+
+def test_each_start_speed_gets_an_equal_share_of_an_iterations_episodes():
+    config = ReinforceConfig(episodes_per_iteration=10, distinct_starts=5, seed=3)
+    cases = config.cases(iteration=2)
+    speeds = [case.initial_speed for case in cases]
+    np.testing.assert_allclose(sorted(set(speeds)), np.linspace(30 / 3.6, 70 / 3.6, 5))
+    assert all(speeds.count(v) == 2 for v in set(speeds))
+    assert len({case.seed for case in cases + config.cases(iteration=3)}) == 20
+    with pytest.raises(ValueError, match="multiple of distinct_starts"):
+        ReinforceConfig(episodes_per_iteration=12, distinct_starts=5)
+    with pytest.raises(ValueError, match="at least 2 episodes per start"):
+        ReinforceConfig(episodes_per_iteration=5, distinct_starts=5)
+    assert config.baseline_groups(cases).tolist() == speeds
+    assert ReinforceConfig().baseline_groups(ReinforceConfig().cases(0)) is None
 
 
 def test_resume_continues_a_killed_run_to_the_same_result(expert, tmp_path):

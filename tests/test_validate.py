@@ -9,7 +9,10 @@ from tests.conftest import run_apprentice
 
 @pytest.mark.slow
 def test_validate_runs_end_to_end_and_writes_its_tables(tmp_path):
-    result = run_apprentice("validate", "--out", tmp_path, "--iterations", "2", "--samples", "20")
+    result = run_apprentice(
+        "validate", "--out", tmp_path, "--iterations", "2", "--round-trip-iterations", "3",
+        "--samples", "20",
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr
     for name in ("reward_round_trip.csv", "behaviour_round_trip.csv", "validate.md"):
         assert (tmp_path / name).exists(), name
