@@ -6,7 +6,8 @@
   and the policy's residual gradient under ω* (‖J ω*‖ relative to ‖J‖), which says how stationary the
   "expert" really was. DESIGN.md's feasibility run got L2 ≈ 0.4–0.8: the Jacobian is ill-conditioned.
 - Behaviour round trip (what apprenticeship learning promises): for each style, demos → expert policy
-  → GIRL → REINFORCE → a policy; compare its style metrics (cruise speed relative to the limit, peak
+  → GIRL (on-policy gradients: rollouts of θ_E from 5 start speeds, a baseline each) → REINFORCE → a
+  policy; compare its style metrics (cruise speed relative to the limit, peak
   braking, stop distance, time to stop) with its own expert's and with the other styles' experts, in
   units of the metrics' within-style spread (`within_style_scale`). The claim holds when each policy
   is closer to its own expert than to the others.
@@ -25,7 +26,7 @@ from agent.tables import markdown_table
 from irl.demos import DemoSet, EpisodeInfo, demo_meta
 from irl.expert import fit_expert
 from irl.experts import generate, plan_episodes
-from irl.girl_data import GIRL_GAMMA, fit_girl, inputs_from_episodes
+from irl.girl_data import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episodes
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
 from sumo_net.rollout import Case, RolloutPool
@@ -40,6 +41,8 @@ ROUND_TRIP_ITERATIONS = 300
 """REINFORCE's iterations on ω* in the reward round trip, all of them run (no convergence rule)."""
 ROUND_TRIP_SAMPLES = 5000
 """Episodes GIRL gets in the reward round trip (1000 per start speed)."""
+BEHAVIOUR_ROLLOUTS = 250
+"""Episodes of each style's θ_E that GIRL gets in the behaviour round trip (50 per start speed)."""
 ROUND_TRIP_BOOTSTRAP = 20
 """Episode-bootstrap resamples for the recovered weights' 5–95 % intervals."""
 
@@ -127,14 +130,18 @@ def within_style_scale(variances: list[pd.Series]) -> pd.Series:
 
 def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: int) -> pd.DataFrame:
     """Each style's demos → GIRL → REINFORCE policy, against every style's expert metrics."""
-    experts, learned, variances = {}, {}, []
+    experts, learned, variances, weights = {}, {}, [], {}
     cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate(range(30, 71, 5))]
     for style in STYLES:
         demos, good = make_demos(pool, style, 150, seed)
         experts[style] = style_metrics(good)
         variances.append(pd.DataFrame([style_metrics([t]) for t in good]).var())
         expert = fit_expert(demos, "good").policy
-        girl = fit_girl(inputs_from_episodes(list(demos.episodes()), expert, "smooth"), GIRL_GAMMA)
+        inputs = girl_inputs(
+            demos, expert, "smooth", "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
+        )
+        girl = fit_girl(inputs, GIRL_GAMMA)
+        weights[style] = girl.weights.round(3).tolist()
         reward = Reward(girl.weights, "smooth")
         config = ReinforceConfig(max_iterations=iterations, seed=seed)
         policy, _ = train_reinforce(config, reward, expert, out / f"behaviour_{style}", progress=False)
@@ -151,6 +158,7 @@ def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: in
         records.append(
             {
                 "policy": style,
+                "girl_weights": weights[style],
                 **{f"policy_{k}": v for k, v in learned[style].items()},
                 **{f"expert_{k}": v for k, v in experts[style].items()},
                 **{f"distance_to_{o}": d for o, d in distances.items()},

@@ -2,14 +2,15 @@
 
 Two gradient sources (DESIGN.md "Reward learning"): `demos`, the recorded demonstrations (the paper's
 batch setting, valid when they are samples of π_θE), and `rollouts`, fresh episodes of π_θE in the
-demonstrations' scenario from their initial speeds (the on-policy estimate of the same gradient at θ_E).
+demonstrations' scenario (the on-policy estimate of the same gradient at θ_E) from 5 start speeds
+spread over the demonstrations' initial speeds, with a baseline per start speed (`irl.girl`'s groups).
 GIRL's γ is 0.995, the expert's horizon.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -26,13 +27,19 @@ GIRL_GAMMA = 0.995
 SOURCES = ("demos", "rollouts")
 
 
+ROLLOUT_STARTS = 5
+"""Start speeds of the `rollouts` source, each with its own baseline."""
+
+
 @dataclass(frozen=True)
 class GirlInputs:
-    """`recover`'s arrays: scores (N, T, d), features (N, T, q) with the tail added, mask (N, T)."""
+    """`recover`'s arrays: scores (N, T, d), features (N, T, q) with the tail added, mask (N, T), and
+    the episodes' baseline groups (N,) (None: one baseline for all)."""
 
     scores: np.ndarray
     features: np.ndarray
     mask: np.ndarray
+    groups: np.ndarray | None = None
 
 
 def pad(episodes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -77,13 +84,18 @@ def inputs_from_episodes(
     return GirlInputs(padded_scores, padded_features, mask)
 
 
-def rollout_cases(demos: DemoSet, seed: int = 0) -> list[Case]:
-    """One fresh case per demonstration: its scenario and initial speed, a new seed."""
-    table = demos.episode_table()
+def rollout_cases(demos: DemoSet, seed: int = 0, episodes: int | None = None) -> list[Case]:
+    """Fresh cases in the demonstrations' scenario: `ROLLOUT_STARTS` start speeds evenly spaced over
+    their initial speeds, an equal share of `episodes` (default: as many as there are
+    demonstrations, rounded up) each, every case with a new seed."""
+    initial = demos.episode_table()["initial_speed"]
+    episodes = demos.n_episodes if episodes is None else episodes
+    per_start = -(-episodes // ROLLOUT_STARTS)
+    speeds = np.repeat(np.linspace(initial.min(), initial.max(), ROLLOUT_STARTS), per_start)
     scenario = demos.meta.get("scenario")
     return [
         Case(initial_speed=float(v0), seed=seed * 1_000_003 + i, scenario=scenario)
-        for i, v0 in enumerate(table["initial_speed"])
+        for i, v0 in enumerate(speeds)
     ]
 
 
@@ -96,16 +108,20 @@ def girl_inputs(
     gamma: float = GIRL_GAMMA,
     pool: RolloutPool | None = None,
     seed: int = 0,
+    episodes: int | None = None,
 ) -> GirlInputs:
-    """GIRL's arrays from the demonstrations themselves or from fresh rollouts of the stochastic π_θE."""
+    """GIRL's arrays from the demonstrations themselves or from fresh rollouts of the stochastic π_θE
+    (`episodes` of them, see `rollout_cases`)."""
     if source == "demos":
         return inputs_from_episodes(list(demos.episodes()), policy, feature_set, config, gamma)
     if source != "rollouts":
         raise ValueError(f"source must be one of {SOURCES}")
     if pool is None:
         raise ValueError("the rollouts source needs a RolloutPool")
-    trajectories = pool.run(policy, rollout_cases(demos, seed), progress="GIRL rollouts")
-    return inputs_from_episodes(trajectories, policy, feature_set, config, gamma)
+    cases = rollout_cases(demos, seed, episodes)
+    trajectories = pool.run(policy, cases, progress="GIRL rollouts")
+    inputs = inputs_from_episodes(trajectories, policy, feature_set, config, gamma)
+    return replace(inputs, groups=np.array([case.initial_speed for case in cases]))
 
 
 def fit_girl(
@@ -113,6 +129,7 @@ def fit_girl(
 ) -> GirlResult:
     """`irl.girl.recover` on the driving arrays."""
     arrays = (inputs.scores, inputs.features, gamma)
+    options = {"groups": inputs.groups, **options}
     return recover(*arrays, mask=inputs.mask, n_bootstrap=n_bootstrap, seed=seed, **options)
 
 

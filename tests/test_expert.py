@@ -87,5 +87,7 @@ def test_girl_from_rollouts_of_the_expert(demos):
     with RolloutPool(workers=2) as pool:
         inputs = girl_inputs(small, policy, "smooth", "rollouts", pool=pool)
     assert inputs.scores.shape[:2] == inputs.mask.shape and inputs.scores.shape[0] == 20
+    speeds = small.episode_table()["initial_speed"]
+    np.testing.assert_allclose(np.unique(inputs.groups), np.linspace(speeds.min(), speeds.max(), 5))
     result = fit_girl(inputs)
     assert result.weights.sum() == pytest.approx(1.0)
