@@ -33,7 +33,7 @@ from irl.policy_features import features_from_rows
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
-from sumo_net.rollout import Case, RolloutPool
+from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.trajectory import Trajectory, success
 
 
@@ -96,9 +96,7 @@ class ReinforceConfig:
         """The episodes of one iteration (see `distinct_starts`), every one with its own seed."""
         n = self.episodes_per_iteration
         if self.distinct_starts:
-            speeds = np.repeat(
-                np.linspace(*self.initial_speeds, self.distinct_starts), n // self.distinct_starts
-            )
+            speeds = stratified_speeds(*self.initial_speeds, self.distinct_starts, n)
         else:
             speeds = np.random.default_rng([self.seed, iteration]).uniform(*self.initial_speeds, n)
         first_seed = self.seed * 1_000_003 + iteration * 1000

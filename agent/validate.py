@@ -1,10 +1,11 @@
 """`apprentice validate`: does apprenticeship learning work on our task? Two round trips.
 
-- Reward round trip: pick ω*, train REINFORCE on it to convergence, sample episodes of that stochastic
-  policy from REINFORCE's start speeds, run GIRL on them (a baseline per start speed) and compare ω̂
-  with ω* (L2), for both feature sets; with GIRL's conditioning
-  and the policy's residual gradient under ω* (‖J ω*‖ relative to ‖J‖), which says how stationary the
-  "expert" really was. DESIGN.md's feasibility run got L2 ≈ 0.4–0.8: the Jacobian is ill-conditioned.
+- Reward round trip: pick ω*, train REINFORCE on it (its whole budget, a baseline per start speed),
+  sample episodes of that stochastic policy from REINFORCE's start speeds, run GIRL on them (a
+  baseline per start speed) and compare ω̂ with ω* (L2), for both feature sets; with GIRL's
+  conditioning and the policy's residual gradient under ω* (‖J ω*‖ relative to ‖J‖), which says how
+  stationary the "expert" really was. DESIGN.md's feasibility run got L2 ≈ 0.4–0.8 with one baseline
+  and REINFORCE stopped early; this gets 0.01–0.18 over seeds (README).
 - Behaviour round trip (what apprenticeship learning promises): for each style, demos → expert policy
   → GIRL (on-policy gradients: rollouts of θ_E from 5 start speeds, a baseline each) → REINFORCE → a
   policy; compare its style metrics (cruise speed relative to the limit, peak
@@ -29,7 +30,7 @@ from irl.experts import generate, plan_episodes
 from irl.girl_data import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episodes
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
-from sumo_net.rollout import Case, RolloutPool
+from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
 
@@ -92,8 +93,7 @@ def reward_round_trip(
             max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed
         )
         policy, log = train_reinforce(config, truth, expert, out / f"round_trip_{features}")
-        speeds = np.linspace(*config.initial_speeds, config.distinct_starts)
-        starts = np.repeat(speeds, -(-samples // config.distinct_starts))[:samples]
+        starts = stratified_speeds(*config.initial_speeds, config.distinct_starts, samples)
         cases = [Case(float(v0), seed=10_000 + i) for i, v0 in enumerate(starts)]
         trajectories = pool.run(policy, cases, progress=f"samples ({features})")
         inputs = inputs_from_episodes(trajectories, policy, features, gamma=config.gamma)

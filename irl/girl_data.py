@@ -20,7 +20,7 @@ from irl.girl import GirlResult, recover
 from irl.policy import LinearGaussianPolicy
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
 from sumo_net.env import STATE_FIELDS
-from sumo_net.rollout import Case, RolloutPool
+from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.trajectory import Trajectory
 
 GIRL_GAMMA = 0.995
@@ -86,12 +86,11 @@ def inputs_from_episodes(
 
 def rollout_cases(demos: DemoSet, seed: int = 0, episodes: int | None = None) -> list[Case]:
     """Fresh cases in the demonstrations' scenario: `ROLLOUT_STARTS` start speeds evenly spaced over
-    their initial speeds, an equal share of `episodes` (default: as many as there are
-    demonstrations, rounded up) each, every case with a new seed."""
+    their initial speeds (`stratified_speeds`), `episodes` in all (default: as many as there are
+    demonstrations), every case with a new seed."""
     initial = demos.episode_table()["initial_speed"]
     episodes = demos.n_episodes if episodes is None else episodes
-    per_start = -(-episodes // ROLLOUT_STARTS)
-    speeds = np.repeat(np.linspace(initial.min(), initial.max(), ROLLOUT_STARTS), per_start)
+    speeds = stratified_speeds(initial.min(), initial.max(), ROLLOUT_STARTS, episodes)
     scenario = demos.meta.get("scenario")
     return [
         Case(initial_speed=float(v0), seed=seed * 1_000_003 + i, scenario=scenario)

@@ -43,6 +43,14 @@ class Policy(Protocol):
     def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float: ...
 
 
+def stratified_speeds(low: float, high: float, distinct: int, episodes: int) -> np.ndarray:
+    """Start speeds (m/s) of `episodes` episodes: `distinct` speeds evenly spaced over [low, high],
+    in that order, an equal share each (the last one short when `distinct` does not divide
+    `episodes`). Episodes that share a start can share a policy-gradient baseline (`irl.girl`)."""
+    per_speed = -(-episodes // distinct)
+    return np.repeat(np.linspace(low, high, distinct), per_speed)[:episodes]
+
+
 def case_seeds(case: Case) -> tuple[int, np.random.Generator]:
     """The env's reset seed and the policy's generator for a case: independent streams of its seed."""
     env_seq, policy_seq = np.random.SeedSequence(case.seed).spawn(2)

@@ -47,3 +47,11 @@ def test_trajectories_hold_states_and_actions(cases):
     assert trajectory["v"][0] == pytest.approx(30 * KMH)
     assert trajectory.outcome == "stopped"
     assert success(trajectory).success
+
+
+def test_stratified_speeds_give_each_start_an_equal_share():
+    from sumo_net.rollout import stratified_speeds
+
+    np.testing.assert_allclose(stratified_speeds(10.0, 20.0, 3, 6), [10, 10, 15, 15, 20, 20])
+    np.testing.assert_allclose(stratified_speeds(10.0, 20.0, 3, 5), [10, 10, 15, 15, 20])
+    np.testing.assert_allclose(stratified_speeds(12.0, 12.0, 2, 2), [12, 12])
