@@ -106,6 +106,10 @@ def _fit(args: argparse.Namespace) -> None:
     from irl.policy import LinearGaussianPolicy
     from sumo_net.rollout import RolloutPool
 
+    if args.bootstrap_mode == "full" and args.source != "demos":
+        raise InputError(
+            "--bootstrap-mode full refits θ_E on resampled demonstrations: use --source demos"
+        )
     demos = DemoSet.load(args.demos)
     policy = LinearGaussianPolicy.load(args.policy) if args.policy else fit_expert(demos, "good").policy
     with RolloutPool(args.workers if args.source == "rollouts" else 0) as pool:

@@ -79,6 +79,14 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
     assert "0.5512" in result.stdout  # the paper's ω, for reference
 
 
+def test_full_bootstrap_of_rollout_gradients_is_refused_in_one_line(demos, tmp_path):
+    demos.save(tmp_path / "demos.csv")
+    args = ["irl", "fit", "--demos", tmp_path / "demos.csv", "--source", "rollouts"]
+    result = run_apprentice(*args, "--bootstrap-mode", "full", "--out", tmp_path / "girl.json")
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "--source demos" in result.stderr and not (tmp_path / "girl.json").exists()
+
+
 def test_girl_from_rollouts_of_the_expert(demos):
     from irl.girl_data import fit_girl, girl_inputs
 
