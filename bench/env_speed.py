@@ -117,8 +117,8 @@ def reset_drift(resets: int = 3000, block: int = 500) -> dict[str, float]:
 
 
 def reinforce_iteration_seconds(workers: int, run: Path, iterations: int = 10) -> float:
-    """Seconds per REINFORCE iteration (the default config's episodes and gradient) from a trained
-    run's expert on its GIRL reward, pool start-up excluded."""
+    """Seconds per REINFORCE iteration (the default config's 50 episodes, here all from 60 km/h, and
+    its gradient) from a trained run's expert on its GIRL reward, pool start-up excluded."""
     from dataclasses import replace
 
     from agent.reinforce import ReinforceConfig, policy_gradient

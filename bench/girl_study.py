@@ -24,6 +24,7 @@ from irl.experts import generate, plan_episodes
 from irl.girl_data import fit_girl, girl_inputs
 from irl.policy import LinearGaussianPolicy
 from sumo_net import DEFAULT_SCENARIO, Case, RolloutPool, Scenario
+from sumo_net.rollout import stratified_speeds
 
 HERE = Path(__file__).resolve().parent
 
@@ -54,16 +55,14 @@ def cell(d: dict) -> str:
     return " ".join(f"{x:.3f} [{lo:.3f}, {hi:.3f}]" for x, (lo, hi) in zip(w, iv, strict=True))
 
 
-def baseline_noise(
-    pool: RolloutPool, expert, batches: int = 6, per_speed: int = 50, speeds_kmh=range(30, 71, 5)
-) -> dict:
+def baseline_noise(pool: RolloutPool, expert, batches: int = 6, per_speed: int = 50) -> dict:
     """Spread of REINFORCE's policy gradient at θ_E (σ = REINFORCE's, reward ω* of the round trip,
-    `smooth`) over independent batches of `per_speed` episodes from each start speed: one baseline
+    `smooth`) over independent batches of `per_speed` episodes from each of 9 start speeds: one baseline
     for the batch against a baseline per start speed (`irl.girl.jacobian`'s groups)."""
     config = ReinforceConfig()
     policy = LinearGaussianPolicy(expert.theta, config.sigma, expert.features)
     reward = Reward(np.array(TRUE_WEIGHTS), "smooth")
-    starts = np.repeat(np.array(list(speeds_kmh), dtype=float) / 3.6, per_speed)
+    starts = stratified_speeds(30 / 3.6, 70 / 3.6, 9, 9 * per_speed)  # every 5 km/h
     gradients = {"one baseline": [], "a baseline per start speed": []}
     for batch in range(batches):
         cases = [Case(float(v0), seed=batch * 100_000 + i) for i, v0 in enumerate(starts)]
@@ -92,7 +91,8 @@ def main() -> None:
     ]
     with RolloutPool(2) as pool:
         default = demo_set(pool, "normal")
-        policy = policy_of_default = fit_expert(default, "good").policy
+        policy = fit_expert(default, "good").policy
+        results["baseline_noise"] = noise = baseline_noise(pool, policy)
         for features in ("paper", "smooth"):
             for source in ("demos", "rollouts"):
                 inputs = girl_inputs(default, policy, features, source, pool=pool)
@@ -126,8 +126,6 @@ def main() -> None:
                 lines.append(
                     f"- {subset}: {a} vs {b}: {'yes, on ' + str(disjoint) if disjoint else 'no'}"
                 )
-    with RolloutPool(2) as pool:
-        results["baseline_noise"] = noise = baseline_noise(pool, policy_of_default)
     one, per_start = noise["one baseline"]["noise"], noise["a baseline per start speed"]["noise"]
     lines += [
         "",

@@ -12,13 +12,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from agent.pipeline import ROOT, STAGES, Run, load_config, stage_ddpg, stage_reinforce, train
+from agent.pipeline import (
+    DEFAULT_CONFIG,
+    ROOT,
+    STAGES,
+    Run,
+    load_config,
+    stage_ddpg,
+    stage_reinforce,
+    train,
+)
 from irl.demos import DemoSet
 from irl.expert import fit_expert
 from irl.girl import recover
 from irl.girl_data import GIRL_GAMMA, girl_inputs
 
-DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
 DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
 
 

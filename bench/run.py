@@ -5,7 +5,7 @@ its policies and reward then serve the rest: the env with a constant pedal and w
 acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, GIRL and the MLE
 fit, REINFORCE against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
 when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
-bench/results.md (the tables the README's performance section shows). About 25 minutes on 2 cores.
+bench/results.md (the tables the README's performance section shows). About 10 minutes on 2 cores.
 
     python bench/run.py [--seeds 0 1 2] [--no-sb3]
 """
