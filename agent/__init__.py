@@ -1,1 +1,1 @@
-"""Learning to drive: policies, REINFORCE, DDPG, the training pipeline, evaluation and the CLI."""
+"""Learning to drive: REINFORCE, DDPG, their exploration noise and policies."""

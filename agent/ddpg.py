@@ -11,7 +11,7 @@ learning has started (the paper's "online updates", one trajectory per episode):
     targets:         θ′ ← (1 − τ) θ′ + τ θ
 
 Eq. 7 as printed bootstraps from Q′(s_{t+1}, a_t), a typo for Q′(s_{t+1}, μ′(s_{t+1})) (DESIGN.md). With
-n = 1 the target is the paper's. The reward comes from `agent.reward.WeightedReward`: its terminal reward
+n = 1 the target is the paper's. The reward comes from `irl.reward.WeightedReward`: its terminal reward
 holds the absorbing tail γ/(1 − γ) ωᵀϕ_abs (DESIGN.md), so the bootstrap is zeroed at `terminated` (at
 rest, or past the line) and kept at `truncated` (the time limit).
 
@@ -84,8 +84,8 @@ from torch import nn
 from tqdm import tqdm
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
-from agent.reward import Reward, WeightedReward
 from irl.policy_features import single_state_features
+from irl.reward import Reward, WeightedReward
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import atomic_write, write_json
@@ -113,7 +113,7 @@ class DDPGConfig:
     """DDPG's hyperparameters: the paper's Table I where it gives them, the rest ours (SI units)."""
 
     gamma: float = 0.99
-    """Discount factor γ (Table I). `make train` trains at GIRL's γ instead (`agent.pipeline`)."""
+    """Discount factor γ (Table I). `make train` trains at GIRL's γ instead (`apprentice.pipeline`)."""
     actor_lr: float = 0.001
     """Adam's learning rate for the actor (Table I)."""
     critic_lr: float = 0.0003

@@ -24,12 +24,12 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from agent.reward import Reward
 from irl.girl import jacobian
-from irl.girl_data import pad
+from irl.girl_inputs import pad
 from irl.linear_gaussian import gaussian_score
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import features_from_rows
+from irl.reward import Reward
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json

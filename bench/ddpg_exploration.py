@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 
 from agent.ddpg import EXPLORATION_DEFAULT, DDPGConfig, train_ddpg
-from agent.reward import Reward
+from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, StopSignEnv, run_episode, success
 

@@ -122,8 +122,8 @@ def reinforce_iteration_seconds(workers: int, run: Path, iterations: int = 10) -
     from dataclasses import replace
 
     from agent.reinforce import ReinforceConfig, policy_gradient
-    from agent.reward import Reward
     from irl.policy import LinearGaussianPolicy
+    from irl.reward import Reward
 
     config = ReinforceConfig()
     policy = replace(LinearGaussianPolicy.load(run / "expert_policy.npz"), sigma=config.sigma)

@@ -15,14 +15,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agent.reinforce import ReinforceConfig, policy_gradient
-from agent.reward import Reward
-from agent.validate import TRUE_WEIGHTS
+from apprentice.round_trips import TRUE_WEIGHTS
 from bench.pipeline_cost import girl_timing
-from irl.demos import DemoSet, EpisodeInfo, demo_meta
-from irl.expert import fit_expert
-from irl.experts import generate, plan_episodes
-from irl.girl_data import fit_girl, girl_inputs
+from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
+from irl.demos.sumo_drivers import generate, plan_episodes
+from irl.expert_fit import fit_expert
+from irl.girl_inputs import fit_girl, girl_inputs
 from irl.policy import LinearGaussianPolicy
+from irl.reward import Reward
 from sumo_net import DEFAULT_SCENARIO, Case, RolloutPool, Scenario
 from sumo_net.rollout import stratified_speeds
 

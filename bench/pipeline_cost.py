@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from agent.pipeline import (
+from apprentice.pipeline import (
     DEFAULT_CONFIG,
     ROOT,
     STAGES,
@@ -22,10 +22,10 @@ from agent.pipeline import (
     stage_reinforce,
     train,
 )
-from irl.demos import DemoSet
-from irl.expert import fit_expert
+from irl.demos.dataset import DemoSet
+from irl.expert_fit import fit_expert
 from irl.girl import recover
-from irl.girl_data import GIRL_GAMMA, girl_inputs
+from irl.girl_inputs import GIRL_GAMMA, girl_inputs
 
 DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
 
@@ -103,7 +103,7 @@ def girl_timing(demos: DemoSet) -> dict[str, Any]:
 def evaluation_seconds(trained: Path, workers: int, out: Path) -> tuple[float, float]:
     """Wall time of `apprentice evaluate` on `trained` with the default batch (roads already built),
     and of its episodes on the workers alone (the rest is this process's reading and writing)."""
-    from agent.evaluate import evaluate, load_batch, load_run, resolve_policies
+    from apprentice.evaluation.runner import evaluate, load_batch, load_run, resolve_policies
 
     run = load_run(trained)
     policies, _ = resolve_policies(run, None)

@@ -120,7 +120,7 @@ def convergence_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
 
 
 def markdown(results: dict[str, Any]) -> str:
-    from agent.pipeline import STAGES
+    from apprentice.pipeline import STAGES
 
     stages = results["make_train"]
     lines = [
@@ -153,9 +153,9 @@ def main() -> None:
     parser.add_argument("--no-sb3", action="store_true", help="skip the Stable-Baselines3 comparison")
     args = parser.parse_args()
     from agent.actor import DDPGPolicy
-    from agent.pipeline import DDPG_POLICY
+    from apprentice.pipeline import DDPG_POLICY
     from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
-    from irl.demos import DemoSet
+    from irl.demos.dataset import DemoSet
 
     results: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "cpu": platform.processor()}

@@ -43,8 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agent.actor import DDPGPolicy
 from agent.ddpg import DDPGConfig, linear_layers, solved_episode, train_ddpg
-from agent.reward import Reward, WeightedReward
 from irl.policy_features import single_state_features
+from irl.reward import Reward, WeightedReward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool, StopSignEnv, success
 

@@ -44,7 +44,7 @@ def run_apprentice(*args: str, cwd: Path | None = None) -> subprocess.CompletedP
     """Run the `apprentice` CLI in a subprocess, as a user would."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.run(
-        [sys.executable, "-m", "agent.cli", *map(str, args)],
+        [sys.executable, "-m", "apprentice.cli", *map(str, args)],
         capture_output=True, text=True, cwd=cwd, env=env, check=False,
     )  # fmt: skip
 

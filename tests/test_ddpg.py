@@ -28,8 +28,8 @@ from agent.ddpg import (
     train_ddpg,
     training_start,
 )
-from agent.reward import Reward
 from irl.policy_features import features_from_observations
+from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool, success
 from sumo_net.errors import InputError

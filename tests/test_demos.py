@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from irl.demo_report import episode_metrics
-from irl.demos import DemoSet, EpisodeInfo, append, demo_meta
-from irl.experts import generate, plan_episodes
+from irl.demos.dataset import DemoSet, EpisodeInfo, append, demo_meta
+from irl.demos.summary import episode_metrics
+from irl.demos.sumo_drivers import generate, plan_episodes
 from sumo_net import DEFAULT_SCENARIO, RolloutPool, Scenario
 from sumo_net.dynamics import G
 from tests.conftest import run_apprentice

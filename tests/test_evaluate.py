@@ -7,8 +7,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from agent.cli import main
-from agent.evaluate import (
+from apprentice.cli.main import main
+from apprentice.evaluation.runner import (
     DEFAULT_BATCH,
     METRIC_COLUMNS,
     load_batch,
@@ -38,9 +38,9 @@ limits = [[0, 60], [70, 40]]
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """A small run: 12 SUMO demonstrations, the expert fitted on them, a girl.json with fixed weights."""
-    from agent.demos_cli import generate_set
-    from irl.demos import DemoSet
-    from irl.expert import fit_expert
+    from apprentice.cli.demos import generate_set
+    from irl.demos.dataset import DemoSet
+    from irl.expert_fit import fit_expert
 
     folder = tmp_path_factory.mktemp("run")
     generate_set(None, "normal", 12, 2, (30.0, 70.0), 0, 2, folder / "demos.csv")
@@ -151,7 +151,7 @@ def test_report_is_self_contained_and_says_what_is_absent(run, evaluated, tmp_pa
 
 def test_report_evaluates_first_when_the_run_has_no_evaluation(run, tmp_path, monkeypatch):
     """A bare `report` runs the default batch first; here the default batch is swapped for a tiny one."""
-    import agent.evaluate as evaluate
+    import apprentice.evaluation.runner as evaluate
 
     tiny = tmp_path / "tiny.toml"
     tiny.write_text(f'[[case]]\nid = "road-60"\nspeed_kmh = 60\nscenario = "{DEFAULT_SCENARIO}"\n')

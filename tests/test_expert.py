@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from irl.expert import fit_expert, stop_check
+from irl.expert_fit import fit_expert, stop_check
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import NAMES, features_from_observations, single_state_features
 from sumo_net import RolloutPool
@@ -88,7 +88,7 @@ def test_full_bootstrap_of_rollout_gradients_is_refused_in_one_line(demos, tmp_p
 
 
 def test_girl_from_rollouts_of_the_expert(demos):
-    from irl.girl_data import fit_girl, girl_inputs
+    from irl.girl_inputs import fit_girl, girl_inputs
 
     policy = fit_expert(demos, "good").policy
     small = demos.select(np.arange(demos.n_episodes) < 20)

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agent.cli import main as apprentice
-from irl.demos import DemoError, DemoSet, sidecar_path
-from irl.importer import import_log, parse_map
+from apprentice.cli.main import main as apprentice
+from irl.demos.dataset import DemoError, DemoSet, sidecar_path
+from irl.demos.log_import import import_log, parse_map
 from sumo_net import Dynamics
 from sumo_net.env import DISTANCE_CAP
 

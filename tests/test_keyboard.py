@@ -16,15 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.cli import Parser
-from agent.drive import Command, KeyboardPedal, add_command, check_appendable, split_keys
-from irl.demos import DemoSet, EpisodeInfo
+from apprentice.cli.drive import Command, KeyboardPedal, add_command, check_appendable, split_keys
+from apprentice.cli.main import Parser
+from irl.demos.dataset import DemoSet, EpisodeInfo
 from sumo_net.env import DEFAULT_SCENARIO, STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parents[1]
-DRIVE = ("-m", "agent.cli", "drive")
+DRIVE = ("-m", "apprentice.cli.main", "drive")
 TIMEOUT = 20.0
 """Seconds any one expected event may take (generous: a loaded machine must not make the tests flaky)."""
 

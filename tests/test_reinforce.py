@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from agent.reinforce import ReinforceConfig, train_reinforce
-from agent.reward import Reward
-from irl.expert import fit_expert
+from irl.expert_fit import fit_expert
+from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool, success
 from tests.test_demos import make_set

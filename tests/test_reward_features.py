@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agent.cli import main as apprentice
+from apprentice.cli.main import main as apprentice
 from irl.reward_features import (
     DEFAULT_CONFIG,
     FEATURE_NAMES,

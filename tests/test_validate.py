@@ -3,7 +3,7 @@
 import pandas as pd
 import pytest
 
-from agent.validate import within_style_scale
+from apprentice.round_trips import within_style_scale
 from tests.conftest import run_apprentice
 
 

@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from agent.evaluate import (
+from apprentice.evaluation.runner import (
     DEMOS_NAME,
     HALF_G,
     KMH,
@@ -39,7 +39,7 @@ from agent.evaluate import (
     load_trajectories,
     stop_error,
 )
-from agent.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run
+from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, save_figure

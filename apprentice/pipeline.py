@@ -120,7 +120,7 @@ def _fingerprint(run: Run, stage: str, inputs: list[str]) -> str:
 
 
 def stage_demos(run: Run) -> None:
-    from agent.demos_cli import generate_set
+    from apprentice.cli.demos import generate_set
 
     c = run.config["demos"]
     generate_set(
@@ -139,8 +139,8 @@ def stage_demos(run: Run) -> None:
 def stage_policy(run: Run) -> None:
     from dataclasses import replace
 
-    from irl.demos import DemoSet
-    from irl.expert import check_passes, fit_expert, stop_check
+    from irl.demos.dataset import DemoSet
+    from irl.expert_fit import check_passes, fit_expert, stop_check
     from sumo_net.rollout import RolloutPool
 
     demos = DemoSet.load(run.path("demos.csv"))
@@ -156,9 +156,9 @@ def stage_policy(run: Run) -> None:
 
 
 def stage_girl(run: Run) -> None:
-    from agent.irl_cli import girl_summary, print_girl
-    from irl.demos import DemoSet
-    from irl.girl_data import GIRL_GAMMA, fit_girl, girl_inputs
+    from apprentice.cli.irl import girl_summary, print_girl
+    from irl.demos.dataset import DemoSet
+    from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs
     from irl.policy import LinearGaussianPolicy
     from sumo_net.rollout import RolloutPool
 
@@ -184,14 +184,14 @@ def stage_girl(run: Run) -> None:
 
 def stage_reinforce(run: Run, resume: bool = False) -> None:
     from agent.reinforce import ReinforceConfig, train_reinforce
-    from agent.reward import Reward
     from irl.policy import LinearGaussianPolicy
+    from irl.reward import Reward
 
     config = ReinforceConfig(**run.config["reinforce"], workers=run.workers, scenario=run.scenario)
     reward = Reward.from_girl(run.path("girl.json"))
     expert = LinearGaussianPolicy.load(run.path("expert_policy.npz"))
     _, log = train_reinforce(config, reward, expert, run.path("reinforce"), resume=resume)
-    from agent.plots import reinforce_curves
+    from apprentice.report.figures import reinforce_curves
 
     reinforce_curves(log, run.path("reinforce/fig3_reinforce.png"))
     print(f"  REINFORCE: {len(log)} iterations, final mean return {log['mean_return'].iloc[-1]:.3f}")
@@ -199,8 +199,8 @@ def stage_reinforce(run: Run, resume: bool = False) -> None:
 
 def stage_ddpg(run: Run, resume: bool = False) -> None:
     from agent.ddpg import DDPGConfig, train_ddpg
-    from agent.plots import ddpg_curves
-    from agent.reward import Reward
+    from apprentice.report.figures import ddpg_curves
+    from irl.reward import Reward
 
     settings = {"gamma": recovered_gamma(run.path("girl.json")), **run.config["ddpg"]}
     config = DDPGConfig(**settings, scenario=run.scenario)

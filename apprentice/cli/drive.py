@@ -33,7 +33,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from irl.demos import DemoSet, EpisodeInfo, append, demo_meta
+from irl.demos.dataset import DemoSet, EpisodeInfo, append, demo_meta
 from sumo_net.env import DEFAULT_INITIAL_SPEED, DEFAULT_SCENARIO, REST_SPEED, StopSignEnv, format_status
 from sumo_net.errors import InputError
 from sumo_net.rollout import Case, case_seeds

@@ -1,7 +1,8 @@
 """`apprentice demos import`: a driving log from another simulator or a real car → a demonstration set.
 
-The import itself is `irl.importer.import_log`; this module is its command line. `add_command` registers
-it on the `demos` command's sub-parsers; `main` runs it alone (`import LOG.csv --map ...`), for tests.
+The import itself is `irl.demos.log_import.import_log`; this module is its command line.
+`add_command` registers it on the `demos` command's sub-parsers; `main` runs it alone
+(`import LOG.csv --map ...`), for tests.
 """
 
 from __future__ import annotations
@@ -10,8 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from irl.demos import LABELS, append
-from irl.importer import MAP_KEYS, REQUIRED_KEYS, SPEED_UNITS, import_log, parse_map
+from irl.demos.dataset import LABELS, append
+from irl.demos.log_import import MAP_KEYS, REQUIRED_KEYS, SPEED_UNITS, import_log, parse_map
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.scenario import Scenario
 

@@ -28,7 +28,13 @@ def _policy_names(spec: str | None) -> list[str] | None:
 
 def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None):
     """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does."""
-    from agent.evaluate import EVALUATION_DIR, evaluate, load_batch, load_run, resolve_policies
+    from apprentice.evaluation.runner import (
+        EVALUATION_DIR,
+        evaluate,
+        load_batch,
+        load_run,
+        resolve_policies,
+    )
 
     run = load_run(run_dir)
     batch = load_batch(batch_path)
@@ -56,7 +62,7 @@ def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, wor
 
 def _batch(path: Path | None) -> Path:
     """The batch file given, or the default batch (configs/batches/default.toml)."""
-    from agent.evaluate import DEFAULT_BATCH
+    from apprentice.evaluation.runner import DEFAULT_BATCH
 
     return DEFAULT_BATCH if path is None else path
 
@@ -67,8 +73,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _report(args: argparse.Namespace) -> None:
-    from agent.evaluate import EVALUATION_DIR, load_run
-    from agent.report import write_report
+    from apprentice.evaluation.runner import EVALUATION_DIR, load_run
+    from apprentice.report.build import write_report
 
     run = load_run(args.run_dir)
     evaluation = args.evaluation if args.evaluation is not None else run.path(EVALUATION_DIR)
@@ -81,7 +87,7 @@ def _report(args: argparse.Namespace) -> None:
 
 
 def _replay(args: argparse.Namespace) -> None:
-    from agent.evaluate import (
+    from apprentice.evaluation.runner import (
         WorkItem,
         load_batch,
         load_run,
@@ -92,7 +98,7 @@ def _replay(args: argparse.Namespace) -> None:
         trajectory_metrics,
         write_fcd,
     )
-    from agent.report import replay_figure
+    from apprentice.report.build import replay_figure
 
     run = load_run(args.run_dir)
     batch = load_batch(_batch(args.batch))

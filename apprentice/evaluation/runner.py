@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from agent.pipeline import DEFAULTS, ROOT, Run, load_config, policy_files
-from agent.reward import Reward
+from apprentice.pipeline import DEFAULTS, ROOT, Run, load_config, policy_files
+from irl.reward import Reward
 from irl.reward_features import FEATURE_NAMES
 from sumo_net.dynamics import G, VehicleParams
 from sumo_net.env import STATE_FIELDS, StopSignEnv
@@ -439,7 +439,7 @@ def resolve_policies(run: Run, names: Sequence[str] | None) -> tuple[list[Policy
 
 
 def _artifact(run: Run, name: str) -> Path:
-    from agent.pipeline import DDPG_POLICY, REINFORCE_POLICY
+    from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY
 
     relative = {"expert": "expert_policy.npz", "reinforce": REINFORCE_POLICY, "ddpg": DDPG_POLICY}[name]
     return run.path(relative)
@@ -472,7 +472,7 @@ def resolve_policy(run: Run, name: str) -> PolicySpec:
 
 def style_preset(scenario: Scenario, style: str) -> dict[str, str]:
     """A style's own vType attributes (`style_<name>` in the route file), without its draws."""
-    from irl.experts import styles
+    from irl.demos.sumo_drivers import styles
 
     presets = styles(scenario)
     if style not in presets:
@@ -486,9 +486,9 @@ def style_preset(scenario: Scenario, style: str) -> dict[str, str]:
 def reference_driver(scenario: Scenario, preset: Mapping[str, str]) -> dict[str, str]:
     """SUMO's driver for `scenario`: the scenario's car (the ego's vType) driven with `preset`.
 
-    `irl.experts.draw_driver` without the draws: the reference policy is the preset itself.
+    `irl.demos.sumo_drivers.draw_driver` without the draws: the reference policy is the preset itself.
     """
-    from irl.experts import EGO_ATTRIBUTES
+    from irl.demos.sumo_drivers import EGO_ATTRIBUTES
 
     ego = scenario.vtypes[scenario.ego_type]
     return {**{k: ego[k] for k in EGO_ATTRIBUTES if k in ego}, **preset}
@@ -531,7 +531,7 @@ def _scenario(folder: str) -> Scenario:
 
 def drive(env: StopSignEnv, item: WorkItem) -> Trajectory:
     """One whole episode of `item`'s policy on its case (SUMO's driver model for `sumo`)."""
-    from irl.experts import ExpertEpisode, run_expert_episode
+    from irl.demos.sumo_drivers import ExpertEpisode, run_expert_episode
 
     case = item.case
     if case.scenario is None:
@@ -643,7 +643,7 @@ def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
     own trajectories (to be measured by `trajectory_metrics` like every policy). Empty without
     demos.csv.
     """
-    from irl.demos import DemoSet, episode_trajectory
+    from irl.demos.dataset import DemoSet, episode_trajectory
     from sumo_net.dynamics import Dynamics
 
     path = run.path("demos.csv")

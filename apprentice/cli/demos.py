@@ -35,9 +35,9 @@ def generate_set(
     append: bool = False,
 ) -> None:
     """Generate SUMO-expert demonstrations and save (or append) them; prints what it did."""
-    from irl.demos import DemoSet, EpisodeInfo, demo_meta
-    from irl.demos import append as append_to
-    from irl.experts import BAD_KINDS, clip_rate, generate, plan_episodes, styles
+    from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
+    from irl.demos.dataset import append as append_to
+    from irl.demos.sumo_drivers import BAD_KINDS, clip_rate, generate, plan_episodes, styles
     from sumo_net.env import DEFAULT_SCENARIO
     from sumo_net.rollout import RolloutPool
     from sumo_net.scenario import Scenario
@@ -90,8 +90,8 @@ def _generate(args: argparse.Namespace) -> None:
 
 
 def _show(args: argparse.Namespace) -> None:
-    from irl.demo_report import plot, summary
-    from irl.demos import DemoSet
+    from irl.demos.dataset import DemoSet
+    from irl.demos.summary import plot, summary
 
     demos = DemoSet.load(args.set)
     table = summary(demos)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from irl.demos import DemoSet
+from irl.demos.dataset import DemoSet
 from irl.linear_gaussian import fit_linear_gaussian
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_from_rows

@@ -12,7 +12,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from agent import demos_cli, demos_import, evaluate_cli, features_cli, irl_cli
+from apprentice.cli import demos as demos_cli
+from apprentice.cli import demos_import
+from apprentice.cli import evaluate as evaluate_cli
+from apprentice.cli import features as features_cli
+from apprentice.cli import irl as irl_cli
 from sumo_net.errors import InputError
 
 EXIT_BAD_INPUT = 2
@@ -100,14 +104,14 @@ def _scenario_check(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from agent.pipeline import STAGES, train
+    from apprentice.pipeline import STAGES, train
 
     stages = list(STAGES) if args.stage == "all" else [args.stage]
     train(args.config, stages, run_dir=args.run_dir, resume=args.resume, force=args.force)
 
 
 def _validate(args: argparse.Namespace) -> None:
-    from agent.validate import validate
+    from apprentice.round_trips import validate
 
     budgets = {"round_trip_iterations": args.round_trip_iterations, "samples": args.samples}
     validate(
@@ -150,11 +154,11 @@ def build_parser() -> Parser:
     demos_cli.add_commands(demos_commands)
     demos_import.add_command(demos_commands)
 
-    from agent.drive import add_command as add_drive  # drive imports Parser from here
+    from apprentice.cli.drive import add_command as add_drive  # drive imports Parser from here
 
     add_drive(commands)
 
-    from agent.pipeline import DEFAULT_CONFIG, STAGES
+    from apprentice.pipeline import DEFAULT_CONFIG, STAGES
 
     train = commands.add_parser("train", help="the pipeline: demos → policy → girl → reinforce → ddpg")
     train.add_argument("stage", nargs="?", default="all", choices=["all", *STAGES])

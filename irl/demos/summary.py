@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from irl.demos import DemoSet, episode_trajectory
+from irl.demos.dataset import DemoSet, episode_trajectory
 from sumo_net.dynamics import Dynamics, G, VehicleParams
 from sumo_net.files import save_figure
 from sumo_net.trajectory import SETTLE_TIME, success

@@ -1,4 +1,4 @@
-"""Driving logs from another simulator or a real car, turned into a demonstration set (`irl.demos`).
+"""Driving logs from another simulator or a real car, turned into a demonstration set.
 
 A log is a CSV with a header row and at least time (s), speed and distance to the stop line (m) per
 sample; optionally the acceleration (m/s²), the speed limit and an episode id (several episodes in one
@@ -37,8 +37,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from irl.demos import LABELS, DemoError, DemoSet, EpisodeInfo, demo_meta
-from irl.experts import clip_rate
+from irl.demos.dataset import LABELS, DemoError, DemoSet, EpisodeInfo, demo_meta
+from irl.demos.sumo_drivers import clip_rate
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import DISTANCE_CAP, REST_SPEED
 from sumo_net.scenario import Scenario

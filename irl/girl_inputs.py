@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from irl.demos import DemoSet
+from irl.demos.dataset import DemoSet
 from irl.girl import GirlResult, recover
 from irl.policy import LinearGaussianPolicy
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
@@ -147,7 +147,7 @@ def bootstrap_refit(
     The fixed-θ_E bootstrap of `recover` holds the expert's policy at its full-data fit and so
     understates the uncertainty: θ_E is itself estimated from the same episodes.
     """
-    from irl.expert import fit_expert
+    from irl.expert_fit import fit_expert
 
     episodes = list(demos.episodes())
     rng = np.random.default_rng(seed)

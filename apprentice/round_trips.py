@@ -22,12 +22,12 @@ import numpy as np
 import pandas as pd
 
 from agent.reinforce import ReinforceConfig, train_reinforce
-from agent.reward import Reward
-from agent.tables import markdown_table
-from irl.demos import DemoSet, EpisodeInfo, demo_meta
-from irl.expert import fit_expert
-from irl.experts import generate, plan_episodes
-from irl.girl_data import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episodes
+from apprentice.report.markdown import markdown_table
+from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
+from irl.demos.sumo_drivers import generate, plan_episodes
+from irl.expert_fit import fit_expert
+from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episodes
+from irl.reward import Reward
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds

@@ -15,8 +15,8 @@ from sumo_net.files import write_json
 
 
 def _policy(args: argparse.Namespace) -> None:
-    from irl.demos import DemoSet
-    from irl.expert import check_passes, fit_expert, stop_check
+    from irl.demos.dataset import DemoSet
+    from irl.expert_fit import check_passes, fit_expert, stop_check
     from irl.policy_features import NAMES
     from sumo_net.rollout import RolloutPool
 
@@ -46,7 +46,7 @@ def girl_summary(
     result, inputs, features: str, source: str, estimator: str, bootstrap: int, seconds: float
 ) -> dict[str, Any]:
     """GIRL's result and how it was obtained, as the `girl.json` that REINFORCE and DDPG read."""
-    from irl.girl_data import GIRL_GAMMA
+    from irl.girl_inputs import GIRL_GAMMA
     from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS
 
     singular = result.singular_values
@@ -100,9 +100,9 @@ def print_girl(summary: dict[str, Any]) -> None:
 
 
 def _fit(args: argparse.Namespace) -> None:
-    from irl.demos import DemoSet
-    from irl.expert import fit_expert
-    from irl.girl_data import GIRL_GAMMA, fit_girl, girl_inputs
+    from irl.demos.dataset import DemoSet
+    from irl.expert_fit import fit_expert
+    from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs
     from irl.policy import LinearGaussianPolicy
     from sumo_net.rollout import RolloutPool
 
@@ -128,7 +128,7 @@ def _fit(args: argparse.Namespace) -> None:
         time.perf_counter() - start,
     )
     if args.bootstrap_mode == "full" and args.bootstrap > 0:
-        from irl.girl_data import bootstrap_refit
+        from irl.girl_inputs import bootstrap_refit
 
         fit_on = policy.info.get("fit_on", "good")
         bounds = bootstrap_refit(

@@ -1,0 +1,1 @@
+"""The `apprentice` command: one module per command group."""

@@ -1,0 +1,1 @@
+"""Batch evaluation: batch files, running cases on the workers, results, replays."""

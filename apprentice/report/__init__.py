@@ -1,0 +1,1 @@
+"""Reports: document blocks and their HTML/Markdown renderings, figures, the evaluation report."""

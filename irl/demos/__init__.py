@@ -1,0 +1,1 @@
+"""Demonstrations: the dataset on disk, SUMO's drivers, the keyboard driver, log import, the summary."""
