@@ -26,8 +26,7 @@ from tqdm import tqdm
 
 from irl.girl import jacobian
 from irl.girl_inputs import pad
-from irl.linear_gaussian import gaussian_score
-from irl.policy import LinearGaussianPolicy
+from irl.policy import LinearGaussianPolicy, gaussian_score
 from irl.policy_features import features_from_rows
 from irl.reward import Reward
 from sumo_net.env import STATE_FIELDS

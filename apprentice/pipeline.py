@@ -120,66 +120,40 @@ def _fingerprint(run: Run, stage: str, inputs: list[str]) -> str:
 
 
 def stage_demos(run: Run) -> None:
-    from apprentice.cli.demos import generate_set
+    from irl.demos.generate import DemoSpec, generate_demos
 
     c = run.config["demos"]
-    generate_set(
+    spec = DemoSpec(
+        c["style"], int(c["episodes"]), int(c["bad"]), tuple(c["speeds_kmh"]), int(c["seed"]),
         run.scenario,
-        c["style"],
-        int(c["episodes"]),
-        int(c["bad"]),
-        tuple(c["speeds_kmh"]),
-        int(c["seed"]),
-        run.workers,
-        run.path("demos.csv"),
-        append=False,
-    )
+    )  # fmt: skip
+    out = run.path("demos.csv")
+    print(generate_demos(spec, run.workers, out, ["apprentice", *sys.argv[1:]]).describe(out))
 
 
 def stage_policy(run: Run) -> None:
-    from dataclasses import replace
+    from irl.expert_fit import fit_checked_expert
 
-    from irl.demos.dataset import DemoSet
-    from irl.expert_fit import check_passes, fit_expert, stop_check
-    from sumo_net.rollout import RolloutPool
-
-    demos = DemoSet.load(run.path("demos.csv"))
-    fit = fit_expert(demos, run.config["expert"]["fit_on"])
-    with RolloutPool(run.workers) as pool:
-        check = stop_check(fit.policy, pool, scenario=run.scenario)
-    policy = replace(fit.policy, info={**fit.policy.info, "stop_check": check.to_dict(orient="records")})
-    policy.save(run.path("expert_policy.npz"))
-    write_csv(run.path("expert_check.csv"), check)
-    verdict = "passes" if check_passes(check) else "fails"
-    print(f"  expert: R² {fit.r2:.3f}, σ {policy.sigma:.3f}; the stop check {verdict}")
-    print("  " + check.to_string(index=False, float_format=lambda x: f"{x:.2f}").replace("\n", "\n  "))
+    c = run.config["expert"]
+    expert = fit_checked_expert(run.path("demos.csv"), c["fit_on"], run.workers, run.scenario)
+    expert.policy.save(run.path("expert_policy.npz"))
+    write_csv(run.path("expert_check.csv"), expert.check)
+    verdict = "passes" if expert.passes else "fails"
+    print(f"  expert: R² {expert.fit.r2:.3f}, σ {expert.policy.sigma:.3f}; the stop check {verdict}")
+    table = expert.check.to_string(index=False, float_format=lambda x: f"{x:.2f}")
+    print("  " + table.replace("\n", "\n  "))
 
 
 def stage_girl(run: Run) -> None:
-    from apprentice.cli.irl import girl_summary, print_girl
-    from irl.demos.dataset import DemoSet
-    from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs
-    from irl.policy import LinearGaussianPolicy
-    from sumo_net.rollout import RolloutPool
+    from irl.reward_fit import GirlSettings, fit_reward, format_girl
 
     c = run.config["girl"]
-    demos = DemoSet.load(run.path("demos.csv"))
-    policy = LinearGaussianPolicy.load(run.path("expert_policy.npz"))
-    with RolloutPool(run.workers if c["source"] == "rollouts" else 0) as pool:
-        inputs = girl_inputs(demos, policy, c["features"], c["source"], pool=pool, seed=int(c["seed"]))
-    start = time.perf_counter()
-    result = fit_girl(inputs, GIRL_GAMMA, int(c["bootstrap"]), int(c["seed"]), estimator=c["estimator"])
-    summary = girl_summary(
-        result,
-        inputs,
-        c["features"],
-        c["source"],
-        c["estimator"],
-        int(c["bootstrap"]),
-        time.perf_counter() - start,
+    settings = GirlSettings(
+        c["features"], c["source"], c["estimator"], int(c["bootstrap"]), int(c["seed"])
     )
+    summary = fit_reward(run.path("demos.csv"), run.path("expert_policy.npz"), settings, run.workers)
     write_json(run.path("girl.json"), summary)
-    print_girl(summary)
+    print(format_girl(summary))
 
 
 def stage_reinforce(run: Run, resume: bool = False) -> None:
@@ -201,8 +175,11 @@ def stage_ddpg(run: Run, resume: bool = False) -> None:
     from agent.ddpg import DDPGConfig, train_ddpg
     from apprentice.report.figures import ddpg_curves
     from irl.reward import Reward
+    from irl.reward_fit import girl_gamma
 
-    settings = {"gamma": recovered_gamma(run.path("girl.json")), **run.config["ddpg"]}
+    # Departure from Table I (γ = 0.99; `[ddpg] gamma = 0.99` restores it): DDPG trains at GIRL's γ,
+    # the one under which the expert is optimal for the recovered ω (`bench/ddpg_girl_reward.md`).
+    settings = {"gamma": girl_gamma(run.path("girl.json")), **run.config["ddpg"]}
     config = DDPGConfig(**settings, scenario=run.scenario)
     reward = Reward.from_girl(run.path("girl.json"))
     result = train_ddpg(config, reward, run.path("ddpg"), resume=resume)
@@ -211,21 +188,6 @@ def stage_ddpg(run: Run, resume: bool = False) -> None:
         f"  DDPG: {len(result.log)} episodes; 20 greedy successes in a row "
         f"from episode {result.solved_episode}"
     )
-
-
-def recovered_gamma(girl_json: Path) -> float:
-    """The γ under which GIRL recovered the reward in `girl_json`: DDPG's default γ in the pipeline.
-
-    Departure from Table I (γ = 0.99 for DDPG; `[ddpg] gamma = 0.99` restores it): GIRL finds the ω for
-    which the expert is optimal at its γ (0.995), and a shorter horizon optimises another objective. On
-    the default run's comfort-dominated ω, at γ = 0.99 rolling past the line without braking returns
-    more than the expert's stop (−1.81 vs −1.88; at 0.995: −3.62 vs −3.39), and that is what DDPG
-    learned; `bench/ddpg_girl_reward.md` measures both.
-    """
-    try:
-        return float(json.loads(girl_json.read_text())["gamma"])
-    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
-        raise InputError(f"{girl_json}: no GIRL discount factor gamma ({error!r})") from None
 
 
 def policy_files(run: Run) -> dict[str, Path]:

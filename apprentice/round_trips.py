@@ -26,8 +26,9 @@ from apprentice.report.markdown import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
-from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episodes
+from irl.girl_inputs import GIRL_GAMMA, girl_inputs, inputs_from_episodes
 from irl.reward import Reward
+from irl.reward_fit import fit_girl
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds

@@ -20,9 +20,10 @@ from bench.pipeline_cost import girl_timing
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
-from irl.girl_inputs import fit_girl, girl_inputs
+from irl.girl_inputs import girl_inputs
 from irl.policy import LinearGaussianPolicy
 from irl.reward import Reward
+from irl.reward_fit import fit_girl
 from sumo_net import DEFAULT_SCENARIO, Case, RolloutPool, Scenario
 from sumo_net.rollout import stratified_speeds
 

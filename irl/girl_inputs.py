@@ -13,10 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pandas as pd
 
 from irl.demos.dataset import DemoSet
-from irl.girl import GirlResult, recover
 from irl.policy import LinearGaussianPolicy
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
 from sumo_net.env import STATE_FIELDS
@@ -121,43 +119,3 @@ def girl_inputs(
     trajectories = pool.run(policy, cases, progress="GIRL rollouts")
     inputs = inputs_from_episodes(trajectories, policy, feature_set, config, gamma)
     return replace(inputs, groups=np.array([case.initial_speed for case in cases]))
-
-
-def fit_girl(
-    inputs: GirlInputs, gamma: float = GIRL_GAMMA, n_bootstrap: int = 0, seed: int = 0, **options
-) -> GirlResult:
-    """`irl.girl.recover` on the driving arrays."""
-    arrays = (inputs.scores, inputs.features, gamma)
-    options = {"groups": inputs.groups, **options}
-    return recover(*arrays, mask=inputs.mask, n_bootstrap=n_bootstrap, seed=seed, **options)
-
-
-def bootstrap_refit(
-    demos: DemoSet,
-    feature_set: str,
-    fit_on: str = "good",
-    n_bootstrap: int = 100,
-    seed: int = 0,
-    config: RewardConfig = DEFAULT_CONFIG,
-    gamma: float = GIRL_GAMMA,
-    **options,
-) -> np.ndarray:
-    """5 %–95 % bounds (q, 2) of ω over episode resamples that also refit θ_E on each resample.
-
-    The fixed-θ_E bootstrap of `recover` holds the expert's policy at its full-data fit and so
-    understates the uncertainty: θ_E is itself estimated from the same episodes.
-    """
-    from irl.expert_fit import fit_expert
-
-    episodes = list(demos.episodes())
-    rng = np.random.default_rng(seed)
-    weights = []
-    for _ in range(n_bootstrap):
-        sample = [episodes[i] for i in rng.integers(0, len(episodes), len(episodes))]
-        resampled = DemoSet(pd.concat(sample, ignore_index=True), demos.meta)
-        policy = fit_expert(resampled, fit_on).policy
-        inputs = inputs_from_episodes(sample, policy, feature_set, config, gamma)
-        weights.append(
-            recover(inputs.scores, inputs.features, gamma, mask=inputs.mask, **options).weights
-        )
-    return np.percentile(np.array(weights), [5.0, 95.0], axis=0).T

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 
-from irl.linear_gaussian import gaussian_score
 from irl.policy_features import (
     DEFAULT_CONFIG,
     NAMES,
@@ -23,6 +22,26 @@ from irl.policy_features import (
 )
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write
+
+
+def gaussian_score(phi: np.ndarray, actions: np.ndarray, theta: np.ndarray, sigma: float) -> np.ndarray:
+    """Score ∇θ log N(a | θᵀφ, σ²) = (a − θᵀφ) φ / σ² of each sample (σ held fixed).
+
+    Args:
+        phi: (n, d) policy features.
+        actions: (n,) actions.
+        theta: (d,) mean coefficients.
+        sigma: standard deviation, > 0.
+
+    Returns:
+        (n, d) scores; GIRL's per-step ∇θ log π(a_t | s_t).
+    """
+    phi = np.asarray(phi, dtype=float)
+    actions = np.asarray(actions, dtype=float)
+    if sigma <= 0.0:
+        raise ValueError(f"sigma must be positive, got {sigma}")
+    residual = actions - phi @ np.asarray(theta, dtype=float)
+    return (residual / sigma**2)[:, None] * phi
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,13 @@
 """The task's reward r = ωᵀϕ(s): GIRL's (or given) weights applied to the reward features, in one place.
 
-`Reward` weights episodes as arrays (REINFORCE, evaluation); `WeightedReward` is the gymnasium wrapper
-(DDPG, Stable-Baselines3): its reward of the last step includes the absorbing tail γ/(1 − γ) ωᵀϕ_abs
-(DESIGN.md), so algorithms that zero the value at `terminated` still see it.
+`Reward` weights episodes as arrays (REINFORCE, evaluation). Two gymnasium wrappers carry it into an
+env: `RewardFeatures` reports each step's unweighted features ϕ(s_k) as a named dict in
+`info["reward_features"]` (highway-env's pattern: the terms go out by name, the weights are applied in
+one place), and `WeightedReward` (DDPG, Stable-Baselines3) turns them into r = ωᵀϕ(s_k). The features
+of step k are those of s_k, the state the action was taken in. On the terminal step the absorbing tail
+γ/(1 − γ) ϕ_abs is added (and reported alone as `info["tail"]`), so algorithms that zero the value at
+`terminated` still see it; a truncated step gets none. Per step the maths is plain Python floats
+(`features_of_state`), never numpy on 1-element arrays.
 """
 
 from __future__ import annotations
@@ -21,8 +26,9 @@ from irl.reward_features import (
     RewardConfig,
     check_feature_set,
     episode_features,
+    features_of_state,
+    tail_features,
 )
-from irl.reward_wrapper import RewardFeatures
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
 
@@ -80,6 +86,55 @@ class Reward:
     def discounted_return(self, trajectory: Trajectory, gamma: float) -> float:
         """Σ_k γ^k r_k, tail included."""
         return float(self.feature_returns(trajectory, gamma) @ self.weights)
+
+
+class RewardFeatures(gym.Wrapper):
+    """Adds `info["reward_features"]` (and `info["tail"]` on the terminal step) to a stop-sign env.
+
+    The wrapped env must report `info["state"]` (a dict of `STATE_FIELDS`) from `reset` and `step`,
+    and `info["outcome"]` and `info["d_final"]` (m) when the episode ends, as `StopSignEnv` does.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        feature_set: str = "smooth",
+        config: RewardConfig = DEFAULT_CONFIG,
+        gamma: float = 0.99,
+    ) -> None:
+        super().__init__(env)
+        if not 0.0 < gamma < 1.0:
+            raise ValueError(f"gamma must be in (0, 1), got {gamma}")
+        self.feature_set = check_feature_set(feature_set)
+        self.config = config
+        self.gamma = float(gamma)
+        self._state: tuple[float, float, float, float] | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._state = _fields(info["state"])
+        return obs, info
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("step() before reset()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        v, a, d_stop, v_lim = self._state
+        values = features_of_state(self.feature_set, v, a, d_stop, v_lim, self.config)
+        if terminated:
+            tail = tail_features(
+                self.feature_set, info["outcome"], info["d_final"], self.gamma, self.config
+            ).tolist()
+            info["tail"] = dict(zip(FEATURE_NAMES, tail, strict=True))
+            values = tuple(x + t for x, t in zip(values, tail, strict=True))
+        info["reward_features"] = dict(zip(FEATURE_NAMES, values, strict=True))
+        self._state = _fields(info["state"])
+        return obs, reward, terminated, truncated, info
+
+
+def _fields(state: dict[str, float]) -> tuple[float, float, float, float]:
+    """The (v, a, d_stop, v_lim) of a state dict, as floats."""
+    return float(state["v"]), float(state["a"]), float(state["d_stop"]), float(state["v_lim"])
 
 
 class WeightedReward(gym.Wrapper):

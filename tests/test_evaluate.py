@@ -38,12 +38,12 @@ limits = [[0, 60], [70, 40]]
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """A small run: 12 SUMO demonstrations, the expert fitted on them, a girl.json with fixed weights."""
-    from apprentice.cli.demos import generate_set
     from irl.demos.dataset import DemoSet
+    from irl.demos.generate import DemoSpec, generate_demos
     from irl.expert_fit import fit_expert
 
     folder = tmp_path_factory.mktemp("run")
-    generate_set(None, "normal", 12, 2, (30.0, 70.0), 0, 2, folder / "demos.csv")
+    generate_demos(DemoSpec("normal", 12, 2, (30.0, 70.0)), 2, folder / "demos.csv", ["test"])
     fit_expert(DemoSet.load(folder / "demos.csv"), "good").policy.save(folder / "expert_policy.npz")
     girl = {
         "weights": dict(zip(FEATURE_NAMES, (0.3, 0.2, 0.5), strict=True)),

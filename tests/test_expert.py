@@ -88,7 +88,8 @@ def test_full_bootstrap_of_rollout_gradients_is_refused_in_one_line(demos, tmp_p
 
 
 def test_girl_from_rollouts_of_the_expert(demos):
-    from irl.girl_inputs import fit_girl, girl_inputs
+    from irl.girl_inputs import girl_inputs
+    from irl.reward_fit import fit_girl
 
     policy = fit_expert(demos, "good").policy
     small = demos.select(np.arange(demos.n_episodes) < 20)

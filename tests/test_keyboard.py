@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apprentice.cli.drive import Command, KeyboardPedal, add_command, check_appendable, split_keys
+from apprentice.cli.drive import add_command
 from apprentice.cli.main import Parser
 from irl.demos.dataset import DemoSet, EpisodeInfo
+from irl.demos.keyboard import Command, KeyboardPedal, check_appendable, split_keys
 from sumo_net.env import DEFAULT_SCENARIO, STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory

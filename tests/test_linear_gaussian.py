@@ -1,4 +1,4 @@
-"""Tests of irl.linear_gaussian: Gaussian and censored (Tobit) MLE of a ~ N(θᵀφ, σ²); the score."""
+"""irl.expert_fit and irl.policy: Gaussian and censored (Tobit) MLE of a ~ N(θᵀφ, σ²); the score."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from irl.linear_gaussian import fit_linear_gaussian, gaussian_score
+from irl.expert_fit import fit_linear_gaussian
+from irl.policy import gaussian_score
 
 N_SAMPLES = 20_000
 THETA = np.array([0.2, -0.5, 0.05, 3.0, 0.1])

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from apprentice.cli.main import main as apprentice
+from irl.reward import RewardFeatures
 from irl.reward_features import (
     DEFAULT_CONFIG,
     FEATURE_NAMES,
@@ -20,7 +21,6 @@ from irl.reward_features import (
     tail_features,
     tail_features_batch,
 )
-from irl.reward_wrapper import RewardFeatures
 from sumo_net import OBS_FIELDS, STATE_FIELDS, StopSignEnv, Trajectory
 from sumo_net.dynamics import G
 

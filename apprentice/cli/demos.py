@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from sumo_net.errors import InputError
@@ -23,70 +22,15 @@ def parse_speeds(spec: str) -> tuple[float, float]:
     return parts[0], parts[1]
 
 
-def generate_set(
-    scenario_path: str | Path | None,
-    style: str,
-    episodes: int,
-    bad: int,
-    speeds_kmh: tuple[float, float],
-    seed: int,
-    workers: int,
-    out: Path,
-    append: bool = False,
-) -> None:
-    """Generate SUMO-expert demonstrations and save (or append) them; prints what it did."""
-    from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
-    from irl.demos.dataset import append as append_to
-    from irl.demos.sumo_drivers import BAD_KINDS, clip_rate, generate, plan_episodes, styles
-    from sumo_net.env import DEFAULT_SCENARIO
-    from sumo_net.rollout import RolloutPool
-    from sumo_net.scenario import Scenario
-
-    scenario = Scenario.load(scenario_path or DEFAULT_SCENARIO)
-    known = styles(scenario)
-    if style not in known:
-        raise InputError(
-            f"{scenario.route_files[0]}: no style {style!r} "
-            f"(vTypes style_<name>: {', '.join(sorted(known)) or 'none'})"
-        )
-    if not 0 <= bad <= episodes:
-        raise InputError("--bad must be between 0 and --episodes")
-    plan = plan_episodes(str(scenario.folder), style, episodes, bad, speeds_kmh, seed)
-    start = time.perf_counter()
-    with RolloutPool(workers) as pool:
-        trajectories = generate(plan, pool, progress=f"demos ({style})")
-    elapsed = time.perf_counter() - start
-    infos = [
-        EpisodeInfo("sumo", e.style, "bad" if e.bad_kind else "good", e.bad_kind, e.case.seed)
-        for e in plan
-    ]
-    meta = demo_meta(scenario, pool.step_length, ["apprentice", *sys.argv[1:]])
-    demos = DemoSet.from_trajectories(trajectories, infos, meta)
-    if append:
-        saved = append_to(out, demos)
-    else:
-        demos.save(out)
-        saved = demos
-    counts = ", ".join(f"{kind} {sum(e.bad_kind == kind for e in plan)}" for kind in BAD_KINDS)
-    print(
-        f"wrote {out}: {saved.n_episodes} episodes, {len(saved.rows)} rows (this run: {len(demos.rows)} "
-        f"rows in {elapsed:.1f} s; bad: {counts}); "
-        f"pedal clipping rate {100 * clip_rate(trajectories):.2f} %"
-    )
-
-
 def _generate(args: argparse.Namespace) -> None:
-    generate_set(
-        args.scenario,
-        args.style,
-        args.episodes,
-        args.bad,
-        parse_speeds(args.speeds),
-        args.seed,
-        args.workers,
-        args.out,
-        append=args.append,
+    from irl.demos.generate import DemoSpec, generate_demos
+
+    spec = DemoSpec(
+        args.style, args.episodes, args.bad, parse_speeds(args.speeds), args.seed, args.scenario
     )
+    command = ["apprentice", *sys.argv[1:]]
+    generated = generate_demos(spec, args.workers, args.out, command, append_to=args.append)
+    print(generated.describe(args.out))
 
 
 def _show(args: argparse.Namespace) -> None:

@@ -1,0 +1,94 @@
+"""A demonstration set from SUMO's drivers: the one service behind `apprentice demos generate` and the
+pipeline's `demos` stage.
+
+Plans the episodes (`irl.demos.sumo_drivers.plan_episodes`: a style's drivers, the bad kinds, start
+speeds drawn from a km/h range), drives them on the rollout workers and saves the set (or appends to
+one) atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from irl.demos.dataset import DemoSet, EpisodeInfo, append, demo_meta
+from irl.demos.sumo_drivers import BAD_KINDS, clip_rate, generate, plan_episodes, styles
+from sumo_net.env import DEFAULT_SCENARIO
+from sumo_net.errors import InputError
+from sumo_net.rollout import RolloutPool
+from sumo_net.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class DemoSpec:
+    """What to drive: `episodes` in all of a `style`, `bad` of them deliberately bad, starts drawn
+    uniformly from `speeds_kmh` (km/h), on the scenario folder `scenario` (None: the shipped road)."""
+
+    style: str = "normal"
+    episodes: int = 150
+    bad: int = 30
+    speeds_kmh: tuple[float, float] = (25.0, 70.0)
+    seed: int = 0
+    scenario: str | Path | None = None
+
+
+@dataclass(frozen=True)
+class Generated:
+    """A generated set, the set on disk after saving (larger when appending), and how it went."""
+
+    demos: DemoSet
+    saved: DemoSet
+    seconds: float
+    bad_counts: dict[str, int]
+    clip_rate: float
+    """Share of steps whose pedal hit ±1 when inverting SUMO's acceleration."""
+
+    def describe(self, out: Path) -> str:
+        """One line: what was written, how fast, the bad kinds and the clipping rate."""
+        counts = ", ".join(f"{kind} {n}" for kind, n in self.bad_counts.items())
+        return (
+            f"wrote {out}: {self.saved.n_episodes} episodes, {len(self.saved.rows)} rows (this run: "
+            f"{len(self.demos.rows)} rows in {self.seconds:.1f} s; bad: {counts}); "
+            f"pedal clipping rate {100 * self.clip_rate:.2f} %"
+        )
+
+
+def generate_demos(
+    spec: DemoSpec, workers: int, out: Path, command: Sequence[str], append_to: bool = False
+) -> Generated:
+    """Drive `spec` on `workers` processes and save the set to `out` (or append to it).
+
+    `command` is recorded in the sidecar (the command line that made the set).
+    """
+    scenario = Scenario.load(spec.scenario or DEFAULT_SCENARIO)
+    known = styles(scenario)
+    if spec.style not in known:
+        raise InputError(
+            f"{scenario.route_files[0]}: no style {spec.style!r} "
+            f"(vTypes style_<name>: {', '.join(sorted(known)) or 'none'})"
+        )
+    if not 0 <= spec.bad <= spec.episodes:
+        raise InputError("--bad must be between 0 and --episodes")
+    plan = plan_episodes(
+        str(scenario.folder), spec.style, spec.episodes, spec.bad, spec.speeds_kmh, spec.seed
+    )
+    start = time.perf_counter()
+    with RolloutPool(workers) as pool:
+        trajectories = generate(plan, pool, progress=f"demos ({spec.style})")
+    seconds = time.perf_counter() - start
+    infos = [
+        EpisodeInfo("sumo", e.style, "bad" if e.bad_kind else "good", e.bad_kind, e.case.seed)
+        for e in plan
+    ]
+    demos = DemoSet.from_trajectories(
+        trajectories, infos, demo_meta(scenario, pool.step_length, command)
+    )
+    if append_to:
+        saved = append(out, demos)
+    else:
+        demos.save(out)
+        saved = demos
+    counts = {kind: sum(e.bad_kind == kind for e in plan) for kind in BAD_KINDS}
+    return Generated(demos, saved, seconds, counts, clip_rate(trajectories))

@@ -1,0 +1,297 @@
+"""The keyboard driver: a person drives the ego in real time from a terminal, recording demonstrations.
+
+The paper's human drove a simulator with a steering wheel and pedals; ours presses keys in a terminal
+(no display needed, so it works over SSH). The keys move one merged pedal (`KeyboardPedal`), held
+between presses; each step of the env takes its step length of wall time (10 Hz at 0.1 s), paced by a
+deadline clock. A status line redrawn in place shows speed, limit, distance to the stop line,
+acceleration and pedal (`sumo_net.env.format_status`).
+
+Each finished episode (terminated or truncated) is appended to the demonstration set at once, as a
+`human` episode, so neither `q` nor Ctrl-C can lose it; an unfinished episode has no outcome and is
+dropped. Rows are recorded as `sumo_net.rollout.run_episode` records them: the state before acting and
+the pedal held when the step's time ran out. `apprentice drive` is its command line.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import select
+import shutil
+import signal
+import termios
+import time
+import tty
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from irl.demos.dataset import DemoSet, EpisodeInfo, append
+from sumo_net.env import StopSignEnv, format_status
+from sumo_net.rollout import Case, case_seeds
+from sumo_net.trajectory import Trajectory, success
+
+KMH = 3.6
+"""km/h per m/s: flags are in km/h, everything inside in m/s."""
+
+PEDAL_NOTCHES = 10
+"""Presses from a released pedal to full throttle (or full brake): each press moves it by 0.1."""
+
+UP_KEYS = ("up", "w")
+DOWN_KEYS = ("down", "s")
+BRAKE_KEY = " "
+RELEASE_KEYS = ("0", "x")
+
+KEY_HELP = "keys: Up/w pedal +0.1, Down/s -0.1, space full brake, 0/x release, r restart, q save+quit"
+
+ESC = 0x1B
+ARROWS = {ord("A"): "up", ord("B"): "down"}
+"""Final bytes of the arrow-key escape sequences (ESC [ A, or ESC O A in application mode)."""
+
+
+class Command(Enum):
+    """What a key asks of the session, besides moving the pedal."""
+
+    RESTART = "restart"
+    QUIT = "quit"
+
+
+COMMAND_KEYS = {"r": Command.RESTART, "q": Command.QUIT}
+
+
+class KeyboardPedal:
+    """The pedal a person sets from the keyboard: a pure state machine over key names (`split_keys`).
+
+    Up/w and Down/s move it one notch (0.1) up or down, clipped to [-1, 1]; space sets full brake (-1)
+    and 0/x releases it (0), each held until the next key. r asks to restart the episode, q to save and
+    quit. The pedal is counted in whole notches, so ten presses give exactly 1.0.
+    """
+
+    def __init__(self) -> None:
+        self._notch = 0
+
+    @property
+    def pedal(self) -> float:
+        """The pedal in [-1, 1]: > 0 throttle, < 0 brake."""
+        return self._notch / PEDAL_NOTCHES
+
+    def release(self) -> None:
+        """Back to 0 (each episode starts with the foot off the pedal)."""
+        self._notch = 0
+
+    def press(self, key: str) -> Command | None:
+        """Apply one key; return the command it asks for, if any (unknown keys do nothing)."""
+        key = key.lower()
+        if key in UP_KEYS:
+            self._notch = min(self._notch + 1, PEDAL_NOTCHES)
+        elif key in DOWN_KEYS:
+            self._notch = max(self._notch - 1, -PEDAL_NOTCHES)
+        elif key == BRAKE_KEY:
+            self._notch = -PEDAL_NOTCHES
+        elif key in RELEASE_KEYS:
+            self._notch = 0
+        return COMMAND_KEYS.get(key)
+
+
+def split_keys(data: bytes) -> tuple[list[str], bytes]:
+    """The keys in the bytes read from a terminal, and an unfinished escape sequence left at the end.
+
+    A plain byte is its character; the arrow sequences ESC [ A / ESC [ B (and ESC O A / ESC O B) are
+    `up` and `down`; other escape sequences (left, right, function keys) are skipped whole. The leftover
+    is to be put in front of the next read, since a sequence can arrive split across reads.
+    """
+    keys: list[str] = []
+    i = 0
+    while i < len(data):
+        if data[i] != ESC:
+            keys.append(chr(data[i]))
+            i += 1
+            continue
+        if i + 1 == len(data):
+            return keys, data[i:]
+        if data[i + 1] not in b"[O":  # a lone ESC (or Alt+key): drop the ESC, keep the key
+            i += 1
+            continue
+        end = i + 2
+        while end < len(data) and not 0x40 <= data[end] <= 0x7E:  # parameter bytes up to the final
+            end += 1
+        if end == len(data):
+            return keys, data[i:]
+        if data[end] in ARROWS:
+            keys.append(ARROWS[data[end]])
+        i = end + 1
+    return keys, b""
+
+
+class Terminal:
+    """The person's terminal: stdin in cbreak mode (single keys, unechoed), a status line drawn in place.
+
+    cbreak rather than raw keeps the terminal's signal keys, so Ctrl-C still raises KeyboardInterrupt.
+    The settings are restored on exit, whatever ended the session.
+    """
+
+    def __init__(self, stdin: TextIO, stdout: TextIO) -> None:
+        self._fd = stdin.fileno()
+        self._out = stdout
+        self._leftover = b""
+        self._saved: list[Any] = []
+        self._status_shown = False
+
+    def __enter__(self) -> Terminal:
+        self._saved = termios.tcgetattr(self._fd)
+        tty.setcbreak(self._fd)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        termios.tcsetattr(self._fd, termios.TCSADRAIN, self._saved)
+        if self._status_shown:
+            self._write("\n")
+
+    def keys_until(self, deadline: float) -> list[str]:
+        """Every key pressed from now until `deadline` (`time.monotonic`); end of input counts as q."""
+        keys: list[str] = []
+        while (timeout := deadline - time.monotonic()) > 0:
+            ready, _, _ = select.select([self._fd], [], [], timeout)
+            if not ready:
+                continue
+            data = os.read(self._fd, 1024)
+            if not data:
+                return [*keys, "q"]
+            new, self._leftover = split_keys(self._leftover + data)
+            keys += new
+        return keys
+
+    def discard_typeahead(self) -> None:
+        """Forget keys typed before now (a brake key held at the end of one episode must not brake the
+        next one)."""
+        termios.tcflush(self._fd, termios.TCIFLUSH)
+        self._leftover = b""
+
+    def show(self, line: str) -> None:
+        """Redraw the status line in place (cut to the terminal's width, so it never wraps)."""
+        width = shutil.get_terminal_size().columns
+        self._write(f"\r{line[: width - 1]}\x1b[K")
+        self._status_shown = True
+
+    def say(self, message: str) -> None:
+        """A line of its own, replacing the status line."""
+        self._write(f"\r\x1b[K{message}\n")
+        self._status_shown = False
+
+    def _write(self, text: str) -> None:
+        self._out.write(text)
+        self._out.flush()
+
+
+def drive_episode(
+    env: StopSignEnv, case: Case, terminal: Terminal, pedal: KeyboardPedal, period: float
+) -> Trajectory | Command:
+    """One episode driven from the keyboard, each step taking `period` s of wall time.
+
+    Returns the finished episode, or the command (quit, restart) that ended it early.
+    """
+    env_seed, _ = case_seeds(case)
+    env.reset(seed=env_seed, options={"initial_speed": case.initial_speed, "scenario": case.scenario})
+    pedal.release()
+    terminal.discard_typeahead()
+    states = [env.state_values]
+    pedals: list[float] = []
+    action = np.zeros(1, dtype=np.float32)
+    deadline = time.monotonic()
+    while True:
+        terminal.show(format_status(env.state, pedal.pedal))
+        # after a stall longer than a step, go on from now rather than race through steps to catch up
+        deadline = max(deadline + period, time.monotonic())
+        for key in terminal.keys_until(deadline):
+            command = pedal.press(key)
+            if command is not None:
+                return command
+        action[0] = pedal.pedal
+        _, _, terminated, truncated, info = env.step(action)
+        pedals.append(pedal.pedal)
+        states.append(env.state_values)
+        if terminated or truncated:
+            return Trajectory.from_steps(states, pedals, info, case.as_dict())
+
+
+@contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C back until the block is done, then raise it: a finished episode is always saved."""
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def describe(trajectory: Trajectory) -> str:
+    """How an episode ended, for the person who drove it: outcome, time and the success verdict."""
+    ends = {
+        "stopped": f"stopped {trajectory.d_final:.1f} m before the line",
+        "ran_stop": "ran the stop sign",
+        "timeout": "ran out of time",
+    }
+    verdict = success(trajectory)
+    parts = {"stop": verdict.stopped_in_window, "speed": verdict.speed_ok, "comfort": verdict.comfort_ok}
+    failed = ", ".join(part for part, ok in parts.items() if not ok)
+    judged = "a success" if verdict.success else f"not a success ({failed})"
+    return f"{ends[trajectory.outcome]} after {trajectory['t'][-1]:.1f} s, {judged}"
+
+
+def check_appendable(path: Path, meta: dict[str, Any]) -> None:
+    """Fail before anyone drives when episodes could not be appended to `path`.
+
+    A broken file, another scenario or another step length would otherwise surface only at the first
+    save; appending an empty set runs exactly the checks `irl.demos.append` will run.
+    """
+    if path.exists():
+        DemoSet.load(path).extend(DemoSet.from_trajectories([], [], meta))
+
+
+@dataclass(frozen=True)
+class Session:
+    """A driving session: where episodes go, the start speed (km/h), how many (None: until q), their
+    label, the first seed (then +1 each) and the pace as a multiple of real time."""
+
+    out: Path
+    speed: float
+    episodes: int | None = None
+    label: str = "good"
+    seed: int = 0
+    rate: float = 1.0
+
+
+def drive_session(args: Session, env: StopSignEnv, terminal: Terminal, meta: dict[str, Any]) -> int:
+    """Drive episodes until `args.episodes` are saved or the person quits; return how many were saved."""
+    case_fields = {"initial_speed": args.speed / KMH, "scenario": str(env.scenario.folder)}
+    period = env.step_length / args.rate
+    pedal = KeyboardPedal()
+    seeds = itertools.count(args.seed)
+    saved = 0
+    while args.episodes is None or saved < args.episodes:
+        case = Case(seed=next(seeds), **case_fields)
+        terminal.say(f"episode {saved + 1} (seed {case.seed}) from {args.speed:g} km/h")
+        try:
+            result = drive_episode(env, case, terminal, pedal, period)
+        except KeyboardInterrupt:
+            terminal.say(f"interrupted: the unfinished episode {saved + 1} is dropped, {saved} saved")
+            raise
+        if isinstance(result, Command):
+            terminal.say(f"{result.value}: the unfinished episode {saved + 1} is dropped")
+            if result is Command.QUIT:
+                break
+            continue
+        info = EpisodeInfo(source="human", style="human", label=args.label, seed=case.seed)
+        with interrupts_deferred():
+            total = append(args.out, DemoSet.from_trajectories([result], [info], meta)).n_episodes
+        saved += 1
+        terminal.say(f"episode {saved}: {describe(result)}; saved to {args.out} ({total} in the set)")
+    return saved

@@ -1,0 +1,184 @@
+"""GIRL on the driving task, end to end: demonstrations and θ_E in, the `girl.json` result out.
+
+The one service behind `apprentice irl fit` and the pipeline's `girl` stage (`fit_reward`), and the
+`girl.json` schema that REINFORCE and DDPG read back (`girl_summary`; `irl.reward.Reward.from_girl`
+takes its weights, feature set and reward constants, `girl_gamma` its γ). GIRL's γ is 0.995, the
+expert's horizon.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from irl.demos.dataset import DemoSet
+from irl.girl import GirlResult, recover
+from irl.girl_inputs import GIRL_GAMMA, GirlInputs, girl_inputs, inputs_from_episodes
+from irl.policy import LinearGaussianPolicy
+from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS, RewardConfig
+from sumo_net.errors import InputError
+from sumo_net.rollout import RolloutPool
+
+BOOTSTRAP_MODES = ("fixed", "full")
+"""fixed: θ_E held at its fit on all episodes; full: θ_E refitted on each resample."""
+
+
+@dataclass(frozen=True)
+class GirlSettings:
+    """How GIRL is run: reward features, gradient source, estimator, bootstrap resamples and mode."""
+
+    features: str = "smooth"
+    source: str = "demos"
+    estimator: str = "gpomdp"
+    bootstrap: int = 100
+    seed: int = 0
+    bootstrap_mode: str = "fixed"
+
+
+def fit_girl(
+    inputs: GirlInputs, gamma: float = GIRL_GAMMA, n_bootstrap: int = 0, seed: int = 0, **options
+) -> GirlResult:
+    """`irl.girl.recover` on the driving arrays, with their baseline groups."""
+    arrays = (inputs.scores, inputs.features, gamma)
+    options = {"groups": inputs.groups, **options}
+    return recover(*arrays, mask=inputs.mask, n_bootstrap=n_bootstrap, seed=seed, **options)
+
+
+def bootstrap_refit(
+    demos: DemoSet,
+    feature_set: str,
+    fit_on: str = "good",
+    n_bootstrap: int = 100,
+    seed: int = 0,
+    config: RewardConfig = DEFAULT_CONFIG,
+    gamma: float = GIRL_GAMMA,
+    **options,
+) -> np.ndarray:
+    """5 %–95 % bounds (q, 2) of ω over episode resamples that also refit θ_E on each resample.
+
+    The fixed-θ_E bootstrap of `recover` holds the expert's policy at its full-data fit and so
+    understates the uncertainty: θ_E is itself estimated from the same episodes.
+    """
+    from irl.expert_fit import fit_expert
+
+    episodes = list(demos.episodes())
+    rng = np.random.default_rng(seed)
+    weights = []
+    for _ in range(n_bootstrap):
+        sample = [episodes[i] for i in rng.integers(0, len(episodes), len(episodes))]
+        resampled = DemoSet(pd.concat(sample, ignore_index=True), demos.meta)
+        policy = fit_expert(resampled, fit_on).policy
+        inputs = inputs_from_episodes(sample, policy, feature_set, config, gamma)
+        weights.append(
+            recover(inputs.scores, inputs.features, gamma, mask=inputs.mask, **options).weights
+        )
+    return np.percentile(np.array(weights), [5.0, 95.0], axis=0).T
+
+
+def fit_reward(
+    demos_path: Path, policy_path: Path | None, settings: GirlSettings, workers: int
+) -> dict[str, Any]:
+    """GIRL's `girl.json` for the demonstrations at `demos_path` and the expert at `policy_path`
+    (None: θ_E fitted on the good episodes)."""
+    from irl.expert_fit import fit_expert
+
+    if settings.bootstrap_mode not in BOOTSTRAP_MODES:
+        raise InputError(f"bootstrap mode must be one of {BOOTSTRAP_MODES}")
+    if settings.bootstrap_mode == "full" and settings.source != "demos":
+        raise InputError(
+            "--bootstrap-mode full refits θ_E on resampled demonstrations: use --source demos"
+        )
+    demos = DemoSet.load(demos_path)
+    policy = LinearGaussianPolicy.load(policy_path) if policy_path else fit_expert(demos).policy
+    with RolloutPool(workers if settings.source == "rollouts" else 0) as pool:
+        inputs = girl_inputs(
+            demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed
+        )
+    start = time.perf_counter()
+    result = fit_girl(
+        inputs, GIRL_GAMMA, settings.bootstrap, settings.seed, estimator=settings.estimator
+    )
+    summary = girl_summary(result, inputs, settings, time.perf_counter() - start)
+    if settings.bootstrap_mode == "full" and settings.bootstrap > 0:
+        fit_on = policy.info.get("fit_on", "good")
+        bounds = bootstrap_refit(
+            demos, settings.features, fit_on, settings.bootstrap, settings.seed,
+            estimator=settings.estimator,
+        )  # fmt: skip
+        summary["intervals"] = bounds.tolist()
+        summary["bootstrap_mode"] = "full: θ_E refitted on each resample"
+    summary["demos"] = str(demos_path)
+    summary["policy"] = str(policy_path) if policy_path else "fitted on the good episodes"
+    return summary
+
+
+def girl_summary(
+    result: GirlResult, inputs: GirlInputs, settings: GirlSettings, seconds: float
+) -> dict[str, Any]:
+    """GIRL's result and how it was obtained: the `girl.json` that REINFORCE and DDPG read."""
+    singular = result.singular_values
+    return {
+        "weights": dict(zip(FEATURE_NAMES, result.weights.tolist(), strict=True)),
+        "intervals": None if result.intervals is None else result.intervals.tolist(),
+        "column_norms": result.column_norms.tolist(),
+        "dropped": [FEATURE_NAMES[i] for i in result.dropped],
+        "singular_values": singular.tolist(),
+        "conditioning": float(singular[-1] / singular[0]),
+        "gradient_norm": result.gradient_norm,
+        "on_vertex": bool(np.max(result.weights) > 0.999),
+        "feature_set": settings.features,
+        "reward_config": DEFAULT_CONFIG.as_dict(),
+        "source": settings.source,
+        "estimator": settings.estimator,
+        "gamma": GIRL_GAMMA,
+        "bootstrap": settings.bootstrap,
+        "bootstrap_mode": "fixed θ_E",
+        "episodes": int(inputs.mask.shape[0]),
+        "steps": int(inputs.mask.sum()),
+        "seconds": seconds,
+        "paper_weights": list(PAPER_WEIGHTS),
+    }
+
+
+def girl_gamma(girl_json: Path) -> float:
+    """The γ under which GIRL recovered the reward in `girl_json`."""
+    try:
+        return float(json.loads(girl_json.read_text())["gamma"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
+        raise InputError(f"{girl_json}: no GIRL discount factor gamma ({error!r})") from None
+
+
+def format_girl(summary: dict[str, Any]) -> str:
+    """GIRL's weights with intervals, column norms and conditioning, the paper's ω beside them, and
+    warnings where the data pin ω only weakly."""
+    how = f"{summary['feature_set']} features, {summary['source']} gradients, {summary['estimator']}"
+    size = f"{summary['episodes']} episodes, {summary['steps']} steps"
+    lines = [f"GIRL ({how}, γ {summary['gamma']}): {size}, {summary['seconds']:.2f} s"]
+    lines.append(f"  {'feature':8s} {'ω':>7s} {'5 %':>7s} {'95 %':>7s} {'|J col|':>8s} {'paper ω':>8s}")
+    intervals = summary["intervals"] or [[float("nan")] * 2] * len(summary["weights"])
+    columns = (summary["column_norms"], summary["paper_weights"])
+    rows = zip(summary["weights"].items(), intervals, *columns, strict=True)
+    for (name, weight), (low, high), norm, paper in rows:
+        lines.append(f"  {name:8s} {weight:7.4f} {low:7.4f} {high:7.4f} {norm:8.4f} {paper:8.4f}")
+    values = np.array2string(np.array(summary["singular_values"]), precision=3)
+    lines.append(
+        f"  ‖Jω‖ {summary['gradient_norm']:.3g}; singular values of the column-normalised J {values}"
+    )
+    lines.append(f"  conditioning σ_min/σ_max {summary['conditioning']:.3g}")
+    lines += [
+        f"warning: the data cannot identify {name!r} (Jacobian column ~0): weight 0"
+        for name in summary["dropped"]
+    ]
+    if summary["on_vertex"]:
+        lines.append(
+            "warning: the weights sit on a vertex of the simplex: one feature explains the gradient"
+        )
+    if summary["conditioning"] < 1e-2:
+        lines.append("warning: poor conditioning: the data pin some direction of ω only weakly")
+    return "\n".join(lines)
