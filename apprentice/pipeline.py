@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 import sys
 import time
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,60 +20,13 @@ from typing import Any
 
 import pandas as pd
 
-from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import write_csv, write_json
+from apprentice.config import load_config
+from sumo_net.errors import InputError
+from sumo_net.files import atomic_write, write_csv, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
 STAGES = ("demos", "policy", "girl", "reinforce", "ddpg", "summary")
-
-DEFAULTS: dict[str, dict[str, Any]] = {
-    "run": {"name": "default", "workers": 2},
-    "scenario": {"path": ""},
-    "demos": {"style": "normal", "episodes": 150, "bad": 30, "seed": 0, "speeds_kmh": [25.0, 70.0]},
-    "expert": {"fit_on": "good"},
-    "girl": {
-        "features": "smooth",
-        "source": "demos",
-        "estimator": "gpomdp",
-        "bootstrap": 100,
-        "seed": 0,
-    },
-    "reinforce": {},
-    "ddpg": {},
-    "summary": {"speeds_kmh": [30.0, 50.0, 60.0, 70.0]},
-}
-"""Every config section and its plain keys; `reinforce` and `ddpg` take their dataclasses' fields."""
-
-
-def load_config(path: str | Path) -> dict[str, dict[str, Any]]:
-    """The TOML config merged over the defaults; unknown sections or keys are errors naming the file."""
-    path = Path(path)
-    try:
-        given = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such config file") from None
-    except tomllib.TOMLDecodeError as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
-    config = {section: dict(values) for section, values in DEFAULTS.items()}
-    for section, values in given.items():
-        if section not in DEFAULTS or not isinstance(values, dict):
-            raise InputError(f"{path}: unknown section [{section}] (known: {', '.join(DEFAULTS)})")
-        check_known_keys(values, sorted(_known_keys(section)), f"key(s) in [{section}]", str(path))
-        config[section].update(values)
-    return config
-
-
-def _known_keys(section: str) -> set[str]:
-    if section == "reinforce":
-        from agent.reinforce import ReinforceConfig
-
-        return set(ReinforceConfig.__dataclass_fields__)
-    if section == "ddpg":
-        from agent.ddpg import DDPGConfig
-
-        return set(DDPGConfig.__dataclass_fields__)
-    return set(DEFAULTS[section])
 
 
 @dataclass
@@ -147,10 +98,7 @@ def stage_policy(run: Run) -> None:
 def stage_girl(run: Run) -> None:
     from irl.reward_fit import GirlSettings, fit_reward, format_girl
 
-    c = run.config["girl"]
-    settings = GirlSettings(
-        c["features"], c["source"], c["estimator"], int(c["bootstrap"]), int(c["seed"])
-    )
+    settings = GirlSettings(**run.config["girl"])
     summary = fit_reward(run.path("demos.csv"), run.path("expert_policy.npz"), settings, run.workers)
     write_json(run.path("girl.json"), summary)
     print(format_girl(summary))
@@ -254,7 +202,8 @@ def train(
     config = load_config(config_path)
     folder = Path(run_dir) if run_dir is not None else ROOT / "runs" / config["run"]["name"]
     folder.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(config_path, folder / "config.toml")
+    text = config_path.read_text()
+    atomic_write(folder / "config.toml", lambda f: f.write(text))
     run = Run(folder, config)
     record_path = folder / "stages.json"
     record = json.loads(record_path.read_text()) if record_path.exists() else {}

@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from apprentice.config import load_config
 from apprentice.pipeline import (
     DEFAULT_CONFIG,
     ROOT,
     STAGES,
     Run,
-    load_config,
     stage_ddpg,
     stage_reinforce,
     train,

@@ -61,7 +61,7 @@ Estimator = Literal["gpomdp", "reinforce"]
 DROP_TOLERANCE = 1e-6
 """A Jacobian column whose norm is below this fraction of the largest column norm is dropped."""
 
-_ESTIMATORS = ("gpomdp", "reinforce")
+ESTIMATORS = ("gpomdp", "reinforce")
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,8 +198,8 @@ def _prepared(
     Padded entries are replaced by 0 with ``np.where`` before any arithmetic, so whatever they
     hold (NaN, inf, huge values) cannot leak into the estimate.
     """
-    if estimator not in _ESTIMATORS:
-        raise ValueError(f"unknown estimator {estimator!r}; expected one of {_ESTIMATORS}")
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {estimator!r}; expected one of {ESTIMATORS}")
     if not 0.0 < gamma <= 1.0:
         raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
     scores = np.asarray(scores, dtype=float)

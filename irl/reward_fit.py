@@ -18,10 +18,16 @@ import numpy as np
 import pandas as pd
 
 from irl.demos.dataset import DemoSet
-from irl.girl import GirlResult, recover
-from irl.girl_inputs import GIRL_GAMMA, GirlInputs, girl_inputs, inputs_from_episodes
+from irl.girl import ESTIMATORS, GirlResult, recover
+from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
 from irl.policy import LinearGaussianPolicy
-from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS, RewardConfig
+from irl.reward_features import (
+    DEFAULT_CONFIG,
+    FEATURE_NAMES,
+    PAPER_WEIGHTS,
+    RewardConfig,
+    check_feature_set,
+)
 from sumo_net.errors import InputError
 from sumo_net.rollout import RolloutPool
 
@@ -39,6 +45,21 @@ class GirlSettings:
     bootstrap: int = 100
     seed: int = 0
     bootstrap_mode: str = "fixed"
+
+    def __post_init__(self) -> None:
+        check_feature_set(self.features)
+        choices = {"source": SOURCES, "estimator": ESTIMATORS, "bootstrap_mode": BOOTSTRAP_MODES}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise InputError(
+                    f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
+                )
+        if self.bootstrap < 0:
+            raise InputError(f"bootstrap must be ≥ 0 resamples, got {self.bootstrap}")
+        if self.bootstrap_mode == "full" and self.source != "demos":
+            raise InputError(
+                "bootstrap_mode full refits θ_E on resampled demonstrations: use --source demos"
+            )
 
 
 def fit_girl(
@@ -88,12 +109,6 @@ def fit_reward(
     (None: θ_E fitted on the good episodes)."""
     from irl.expert_fit import fit_expert
 
-    if settings.bootstrap_mode not in BOOTSTRAP_MODES:
-        raise InputError(f"bootstrap mode must be one of {BOOTSTRAP_MODES}")
-    if settings.bootstrap_mode == "full" and settings.source != "demos":
-        raise InputError(
-            "--bootstrap-mode full refits θ_E on resampled demonstrations: use --source demos"
-        )
     demos = DemoSet.load(demos_path)
     policy = LinearGaussianPolicy.load(policy_path) if policy_path else fit_expert(demos).policy
     with RolloutPool(workers if settings.source == "rollouts" else 0) as pool:

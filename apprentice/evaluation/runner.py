@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from apprentice.pipeline import DEFAULTS, ROOT, Run, load_config, policy_files
+from apprentice.config import defaults, load_config
+from apprentice.pipeline import ROOT, Run, policy_files
 from irl.reward import Reward
 from irl.reward_features import FEATURE_NAMES
 from sumo_net.dynamics import G, VehicleParams
@@ -349,10 +350,7 @@ def load_run(folder: str | Path) -> Run:
     if not folder.is_dir():
         raise InputError(f"{folder}: no such run folder")
     config_path = folder / "config.toml"
-    if config_path.is_file():
-        config = load_config(config_path)
-    else:
-        config = {section: dict(values) for section, values in DEFAULTS.items()}
+    config = load_config(config_path) if config_path.is_file() else defaults()
     return Run(folder, config)
 
 

@@ -1,0 +1,203 @@
+"""The pipeline's TOML config: every section's keys, types and allowed values, checked before anything
+runs or is written.
+
+A config is the defaults (`DEFAULTS`) with the file's values over them. Each section is checked by the
+dataclass that uses it: the section's own dataclass here (`RunSection`, `DemosSection`, ...), GIRL's
+`irl.reward_fit.GirlSettings`, and the learners' `ReinforceConfig` and `DDPGConfig`. A value must have
+its field's type exactly (no silent "150" → 150 or 10.7 → 10, no NaN), and the dataclass's own checks
+then run, so a bad value is one line naming the file, the section and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from sumo_net.errors import InputError, check_known_keys
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+"""A run name: one safe path component (no '/', no '..', no leading dot)."""
+MAX_WORKERS_PER_CORE = 4
+
+
+@dataclass(frozen=True)
+class RunSection:
+    """`[run]`: the run folder's name (under runs/) and the rollout worker processes (0: in-process)."""
+
+    name: str = "default"
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        if not SAFE_NAME.fullmatch(self.name):
+            raise ValueError(f"name {self.name!r} must be a plain folder name (letters, digits, . _ -)")
+        most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
+        if not 0 <= self.workers <= most:
+            raise ValueError(f"workers must be between 0 and {most}, got {self.workers}")
+
+
+@dataclass(frozen=True)
+class ScenarioSection:
+    """`[scenario]`: a scenario folder ("" = the shipped default road)."""
+
+    path: str = ""
+
+
+@dataclass(frozen=True)
+class DemosSection:
+    """`[demos]`: `episodes` SUMO demonstrations of `style`, `bad` of them deliberately bad, starts
+    drawn uniformly from `speeds_kmh` = [lo, hi] km/h."""
+
+    style: str = "normal"
+    episodes: int = 150
+    bad: int = 30
+    seed: int = 0
+    speeds_kmh: tuple[float, float] = (25.0, 70.0)
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1 or not 0 <= self.bad <= self.episodes:
+            raise ValueError(
+                f"need episodes ≥ 1 and 0 ≤ bad ≤ episodes, got {self.episodes}, {self.bad}"
+            )
+        low, high = self.speeds_kmh
+        if not 0 < low <= high:
+            raise ValueError(
+                f"speeds_kmh must be [lo, hi] with 0 < lo ≤ hi, got {list(self.speeds_kmh)}"
+            )
+
+
+@dataclass(frozen=True)
+class ExpertSection:
+    """`[expert]`: fit θ_E on the `good` episodes or on `all`."""
+
+    fit_on: str = "good"
+
+    def __post_init__(self) -> None:
+        from irl.expert_fit import FIT_ON
+
+        if self.fit_on not in FIT_ON:
+            raise ValueError(f"fit_on must be one of {', '.join(FIT_ON)}, got {self.fit_on!r}")
+
+
+@dataclass(frozen=True)
+class SummarySection:
+    """`[summary]`: the start speeds (km/h) of the run's closing table."""
+
+    speeds_kmh: tuple[float, ...] = (30.0, 50.0, 60.0, 70.0)
+
+    def __post_init__(self) -> None:
+        if not self.speeds_kmh or min(self.speeds_kmh) <= 0:
+            raise ValueError(f"speeds_kmh must be positive speeds, got {list(self.speeds_kmh)}")
+
+
+def section_types() -> dict[str, type]:
+    """Each section's dataclass (imported here, so that loading `apprentice.config` stays light)."""
+    from agent.ddpg import DDPGConfig
+    from agent.reinforce import ReinforceConfig
+    from irl.reward_fit import GirlSettings
+
+    return {
+        "run": RunSection,
+        "scenario": ScenarioSection,
+        "demos": DemosSection,
+        "expert": ExpertSection,
+        "girl": GirlSettings,
+        "reinforce": ReinforceConfig,
+        "ddpg": DDPGConfig,
+        "summary": SummarySection,
+    }
+
+
+PIPELINE_SET = {"reinforce": ("workers", "scenario"), "ddpg": ("scenario",)}
+"""Fields the pipeline sets itself (from [run] and [scenario]), not keys of their sections."""
+PLAIN_DEFAULTS = {"reinforce": {}, "ddpg": {}}
+"""The learners' sections start empty: their dataclasses hold the defaults."""
+
+
+def defaults() -> dict[str, dict[str, Any]]:
+    """Every section's plain default values (the learners' sections empty)."""
+    config = {}
+    for section, kind in section_types().items():
+        if section in PLAIN_DEFAULTS:
+            config[section] = dict(PLAIN_DEFAULTS[section])
+        else:
+            config[section] = {f.name: _plain(getattr(kind(), f.name)) for f in fields(kind)}
+    return config
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def load_config(path: str | Path) -> dict[str, dict[str, Any]]:
+    """The TOML config at `path` merged over the defaults, every key and value checked."""
+    path = Path(path)
+    try:
+        given = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such config file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: malformed TOML ({error})") from None
+    config = defaults()
+    kinds = section_types()
+    for section, values in given.items():
+        if section not in kinds or not isinstance(values, dict):
+            raise InputError(f"{path}: unknown section [{section}] (known: {', '.join(kinds)})")
+        known = [f.name for f in fields(kinds[section]) if f.name not in PIPELINE_SET.get(section, ())]
+        check_known_keys(values, sorted(known), f"key(s) in [{section}]", str(path))
+        config[section].update(values)
+    for section, kind in kinds.items():
+        check_section(kind, config[section], f"{path}: [{section}]")
+    return config
+
+
+def check_section(kind: type, values: dict[str, Any], where: str) -> Any:
+    """`kind(**values)` after checking each value against its field's type; errors name `where`."""
+    hints = typing.get_type_hints(kind)
+    for key, value in values.items():
+        problem = _type_problem(hints[key], value)
+        if problem:
+            raise InputError(f"{where} {key} = {value!r}: {problem}")
+    try:
+        return kind(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+    except (InputError, ValueError, TypeError) as error:
+        raise InputError(f"{where}: {error}") from None
+
+
+def _type_problem(hint: Any, value: Any) -> str | None:
+    """Why `value` (from TOML) is not of type `hint`; None when it is."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        problems = [_type_problem(arm, value) for arm in args if arm is not type(None)]
+        return None if any(p is None for p in problems) else problems[0]
+    if origin is tuple:
+        if not isinstance(value, list):
+            return "expected a list"
+        sizes_ok = (len(args) == 2 and args[1] is Ellipsis) or len(value) == len(args)
+        if not sizes_ok:
+            return f"expected a list of {len(args)} values"
+        arms = [args[0]] * len(value) if args[-1] is Ellipsis else list(args)
+        return next(
+            (p for arm, v in zip(arms, value, strict=True) if (p := _type_problem(arm, v))), None
+        )
+    return _scalar_problem(hint, value)
+
+
+def _scalar_problem(hint: Any, value: Any) -> str | None:
+    if hint is bool:
+        return None if isinstance(value, bool) else "expected true or false"
+    if hint is int:
+        return None if isinstance(value, int) and not isinstance(value, bool) else "expected an integer"
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return "expected a number"
+        return None if math.isfinite(value) else "expected a finite number"
+    if hint is str:
+        return None if isinstance(value, str) else "expected a string"
+    return None
