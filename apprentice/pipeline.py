@@ -22,7 +22,7 @@ import pandas as pd
 
 from apprentice.config import load_config
 from sumo_net.errors import InputError
-from sumo_net.files import atomic_write, write_csv, write_json
+from sumo_net.files import atomic_write, locked, remove_partials, write_csv, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
@@ -197,15 +197,29 @@ def train(
     resume: bool = False,
     force: bool = False,
 ) -> Run:
-    """Run `stages` in order, skipping those whose inputs did not change since they last ran."""
+    """Run `stages` in order, skipping those whose inputs did not change since they last ran.
+
+    The whole config is checked before the run folder is touched; the folder is then locked (a second
+    `train` on it refuses at once) and the temporary files of a killed earlier run are removed.
+    """
     config_path = Path(config_path)
     config = load_config(config_path)
     folder = Path(run_dir) if run_dir is not None else ROOT / "runs" / config["run"]["name"]
     folder.mkdir(parents=True, exist_ok=True)
-    text = config_path.read_text()
-    atomic_write(folder / "config.toml", lambda f: f.write(text))
-    run = Run(folder, config)
-    record_path = folder / "stages.json"
+    with locked(folder, wait=False, what="run folder"):
+        remove_partials(folder)
+        text = config_path.read_text()
+        atomic_write(folder / "config.toml", lambda f: f.write(text))
+        run = Run(folder, config)
+        timings = _run_stages(run, stages, resume, force)
+    if timings:
+        print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), file=sys.stderr)
+    return run
+
+
+def _run_stages(run: Run, stages: list[str], resume: bool, force: bool) -> dict[str, float]:
+    """Each stage in turn unless unchanged (`stages.json`); the seconds of those that ran."""
+    record_path = run.path("stages.json")
     record = json.loads(record_path.read_text()) if record_path.exists() else {}
     timings = {}
     for stage in stages:
@@ -213,7 +227,7 @@ def train(
         missing = [name for name in inputs if not run.path(name).exists()]
         if missing:
             raise InputError(
-                f"{folder}: stage {stage} needs {', '.join(missing)}: run the stages before it"
+                f"{run.folder}: stage {stage} needs {', '.join(missing)}: run the stages before it"
             )
         fingerprint = _fingerprint(run, stage, inputs)
         done = all(run.path(name).exists() for name in outputs)
@@ -230,6 +244,4 @@ def train(
         record[stage] = {"fingerprint": fingerprint, "seconds": timings[stage]}
         write_json(record_path, record)
         print(f"[{stage}] done in {timings[stage]:.1f} s", flush=True)
-    if timings:
-        print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), file=sys.stderr)
-    return run
+    return timings

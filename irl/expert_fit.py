@@ -32,7 +32,7 @@ import pandas as pd
 from scipy.optimize import minimize
 from scipy.special import log_ndtr
 
-from irl.demos.dataset import DemoSet
+from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_from_rows
 from sumo_net.errors import InputError
@@ -345,11 +345,12 @@ def fit_checked_expert(
     (default: the demonstrations' own road): the one service behind `apprentice irl policy` and the
     pipeline's `policy` stage."""
     demos = DemoSet.load(demos_path)
+    recorded = check_recorded_scenario(demos_path, demos.meta)
     try:
         fit = fit_expert(demos, fit_on)
     except ValueError as error:
         raise InputError(f"{demos_path}: {error}") from None
     with RolloutPool(workers) as pool:
-        check = stop_check(fit.policy, pool, scenario=scenario or demos.meta.get("scenario"))
+        check = stop_check(fit.policy, pool, scenario=scenario or recorded)
     policy = replace(fit.policy, info={**fit.policy.info, "stop_check": check.to_dict(orient="records")})
     return CheckedExpert(fit, policy, check)

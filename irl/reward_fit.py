@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from irl.demos.dataset import DemoSet
+from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.girl import ESTIMATORS, GirlResult, recover
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
 from irl.policy import LinearGaussianPolicy
@@ -110,6 +110,7 @@ def fit_reward(
     from irl.expert_fit import fit_expert
 
     demos = DemoSet.load(demos_path)
+    check_recorded_scenario(demos_path, demos.meta)
     policy = LinearGaussianPolicy.load(policy_path) if policy_path else fit_expert(demos).policy
     with RolloutPool(workers if settings.source == "rollouts" else 0) as pool:
         inputs = girl_inputs(

@@ -1,14 +1,21 @@
-"""Writing result files atomically: a temporary file in the same folder, then a rename, so a crash
-never leaves half a file behind."""
+"""Result files written safely: atomically (a temporary file in the same folder, then a rename, so a
+crash never leaves half a file behind), and under a lock where two writers could meet (an advisory
+`flock` on a lock file beside what they write, released by the kernel if the holder dies)."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
+
+from sumo_net.errors import InputError
+
+PARTIAL_SUFFIX = ".partial"
 
 
 def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = False) -> Path:
@@ -16,7 +23,7 @@ def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = Fa
     savez, torch.save, a figure), then rename it to `path`; on failure nothing is left behind."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=path.parent)
     try:
         with os.fdopen(handle, "wb") if binary else os.fdopen(handle, "w", newline="") as f:
             write(f)
@@ -46,3 +53,45 @@ def save_figure(fig: Any, out: str | Path, dpi: int = 110) -> Path:
         return atomic_write(out, lambda f: fig.savefig(f, dpi=dpi, format="png"), binary=True)
     finally:
         plt.close(fig)
+
+
+def lock_path(path: str | Path) -> Path:
+    """The lock file of `path`: `.NAME.lock` beside a file, `.lock` inside a folder."""
+    path = Path(path)
+    return path / ".lock" if path.is_dir() else path.with_name(f".{path.name}.lock")
+
+
+@contextmanager
+def locked(path: str | Path, wait: bool, what: str) -> Iterator[None]:
+    """Hold an exclusive lock on `path` (a file or a folder) for the block.
+
+    `wait`: block until another holder is done (appends: both writers' data land); otherwise raise
+    `InputError` at once, naming `what` and the holder's pid (a run folder: one run at a time).
+    """
+    lock = lock_path(path)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "?"
+            raise InputError(f"{path}: {what} is in use by another process (pid {holder})") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(str(os.getpid()))
+        handle.flush()
+        try:
+            yield
+        finally:
+            handle.truncate(0)
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def remove_partials(folder: str | Path) -> list[Path]:
+    """Delete the temporary files that killed writers left in `folder` (recursively); call it while
+    holding the folder's lock, so that no live writer's file is among them."""
+    stale = sorted(Path(folder).rglob(f".*{PARTIAL_SUFFIX}"))
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale

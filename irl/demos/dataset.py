@@ -12,6 +12,7 @@ validates every row: a bad file raises `DemoError`, one line naming the file, th
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +24,7 @@ import pandas as pd
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
-from sumo_net.files import atomic_write
+from sumo_net.files import atomic_write, locked
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
 
@@ -109,12 +110,16 @@ class DemoSet:
         return DemoSet(rows[list(COLUMNS)], dict(meta))
 
     def save(self, path: str | Path) -> None:
-        """Write the CSV and its sidecar atomically (temporary files in the same folder, then rename)."""
+        """Write the CSV, then its sidecar, each atomically (a temporary file, then a rename).
+
+        Data before manifest: a writer killed between the two leaves the new rows with the previous
+        sidecar, whose `rows` count then falls short of the CSV's, which `load` tells apart from damage.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = dict(self.meta, episodes=self.n_episodes, rows=len(self.rows))
-        atomic_write(sidecar_path(path), lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
         atomic_write(path, lambda f: self.rows.to_csv(f, index=False))
+        atomic_write(sidecar_path(path), lambda f: f.write(json.dumps(meta, indent=2) + "\n"))
 
     @staticmethod
     def load(path: str | Path) -> DemoSet:
@@ -123,6 +128,7 @@ class DemoSet:
         meta = _read_meta(path)
         rows = _read_rows(path)
         _validate(path, rows, meta)
+        _check_manifest(path, rows, meta)
         return DemoSet(rows, meta)
 
     def extend(self, other: DemoSet) -> DemoSet:
@@ -170,11 +176,34 @@ def demo_meta(scenario: Scenario, step_length: float, command: Sequence[str]) ->
 
 
 def append(path: str | Path, new: DemoSet) -> DemoSet:
-    """Add `new`'s episodes to the set at `path` (created if missing); earlier episodes are kept."""
+    """Add `new`'s episodes to the set at `path` (created if missing); earlier episodes are kept.
+
+    Under the set's lock: a second writer waits, then appends to what the first one wrote.
+    """
     path = Path(path)
-    combined = DemoSet.load(path).extend(new) if path.exists() else new
-    combined.save(path)
+    with locked(path, wait=True, what="demonstration set"):
+        combined = DemoSet.load(path).extend(new) if path.exists() else new
+        combined.save(path)
     return combined
+
+
+def check_recorded_scenario(path: Path, meta: dict[str, Any]) -> str | None:
+    """The scenario folder the set at `path` was recorded on (None if its sidecar names none), after
+    checking that it still exists and that its files hash as they did then."""
+    folder = meta.get("scenario")
+    if not folder:
+        return None
+    try:
+        scenario = Scenario.load(folder)
+    except InputError as error:
+        raise DemoError(f"{path}: its scenario {folder} cannot be loaded ({error})") from None
+    recorded = meta.get("scenario_hash")
+    if recorded and recorded != scenario.files_hash():
+        raise DemoError(
+            f"{path}: its scenario {folder} changed since the set was recorded (files hash "
+            f"{scenario.files_hash()[:12]}, recorded {str(recorded)[:12]}): record the set again"
+        )
+    return str(scenario.folder)
 
 
 def sidecar_path(path: Path) -> Path:
@@ -202,7 +231,7 @@ def _read_meta(path: Path) -> dict[str, Any]:
         raise DemoError(f"{sidecar}: missing sidecar (the JSON file beside {path.name})")
     try:
         meta = json.loads(sidecar.read_text())
-    except json.JSONDecodeError as error:
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
         raise DemoError(f"{sidecar}: malformed JSON ({error})") from None
     step = meta.get("step_length") if isinstance(meta, dict) else None
     if not isinstance(step, int | float) or not step > 0:
@@ -240,6 +269,22 @@ def _read_rows(path: Path) -> pd.DataFrame:
             raise DemoError(f"{path}: line {line + 2}, column {column}: {value!r} is not a finite value")
         rows[column] = values.astype(np.int64 if column in INT_COLUMNS else np.float64)
     return rows
+
+
+def _check_manifest(path: Path, rows: pd.DataFrame, meta: dict[str, Any]) -> None:
+    """The CSV holds at least the rows its sidecar lists: more means an append was killed between its
+    data and its sidecar (kept, with a note on stderr); fewer, or none at all, is an error."""
+    if rows.empty:
+        raise DemoError(f"{path}: no episodes (only a header)")
+    listed = meta.get("rows")
+    if isinstance(listed, int) and len(rows) < listed:
+        raise DemoError(f"{path}: {len(rows)} rows, but its sidecar lists {listed} (a damaged set)")
+    if isinstance(listed, int) and len(rows) > listed:
+        print(
+            f"note: {path} holds {len(rows)} rows, its sidecar lists {listed}: an append was "
+            "interrupted before its sidecar was written; its rows are kept",
+            file=sys.stderr,
+        )
 
 
 def _fail(path: Path, rows_bad: np.ndarray, column: str, problem: str) -> None:

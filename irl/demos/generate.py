@@ -69,6 +69,8 @@ def generate_demos(
             f"{scenario.route_files[0]}: no style {spec.style!r} "
             f"(vTypes style_<name>: {', '.join(sorted(known)) or 'none'})"
         )
+    if spec.episodes < 1:
+        raise InputError(f"--episodes must be at least 1, got {spec.episodes}")
     if not 0 <= spec.bad <= spec.episodes:
         raise InputError("--bad must be between 0 and --episodes")
     plan = plan_episodes(
