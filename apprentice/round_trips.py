@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from agent.reinforce import ReinforceConfig, train_reinforce
-from apprentice.report.markdown import markdown_table
+from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert

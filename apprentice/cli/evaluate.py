@@ -98,7 +98,7 @@ def _replay(args: argparse.Namespace) -> None:
         trajectory_metrics,
         write_fcd,
     )
-    from apprentice.report.build import replay_figure
+    from apprentice.report.figures import replay_figure
 
     run = load_run(args.run_dir)
     batch = load_batch(_batch(args.batch))
