@@ -8,10 +8,10 @@
   and REINFORCE stopped early; this gets 0.01–0.18 over seeds (README).
 - Behaviour round trip (what apprenticeship learning promises): for each style, demos → expert policy
   → GIRL (on-policy gradients: rollouts of θ_E from 5 start speeds, a baseline each) → REINFORCE → a
-  policy; compare its style metrics (cruise speed relative to the limit, peak
-  braking, stop distance, time to stop) with its own expert's and with the other styles' experts, in
-  units of the metrics' within-style spread (`within_style_scale`). The claim holds when each policy
-  is closer to its own expert than to the others.
+  policy; compare its style metrics (`sumo_net.metrics.STYLE_METRICS`: cruise speed relative to the
+  limit, peak braking, stop distance, time to stop) with its own expert's and with the other styles'
+  experts, in units of the metrics' within-style spread (`within_style_scale`). The claim holds when
+  each policy is closer to its own expert than to the others.
 """
 
 from __future__ import annotations
@@ -30,12 +30,12 @@ from irl.girl_inputs import GIRL_GAMMA, fit_girl, girl_inputs, inputs_from_episo
 from irl.reward import Reward
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
+from sumo_net.metrics import STYLE_METRICS, style_values
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
 
 STYLES = ("normal", "aggressive", "conservative")
-STYLE_METRICS = ("cruise_ratio", "peak_braking", "stop_distance", "time_to_stop")
 TRUE_WEIGHTS = (0.6, 0.1, 0.3)
 """ω* of the reward round trip."""
 ROUND_TRIP_ITERATIONS = 300
@@ -49,16 +49,10 @@ ROUND_TRIP_BOOTSTRAP = 20
 
 
 def style_metrics(trajectories: list[Trajectory]) -> dict[str, float]:
-    """Mean over episodes of the style metrics: cruise speed / limit (while > 100 m from the line and
-    after 5 s), peak braking (m/s²), stop distance (m), time to stop (s)."""
-    cruise, braking, stop, duration = [], [], [], []
-    for t in trajectories:
-        far = (t["d_stop"] > 100.0) & (t["t"] > 5.0)
-        cruise.append(float(np.mean(t["v"][far] / t["v_lim"][far])) if far.any() else np.nan)
-        braking.append(max(0.0, -float(np.min(t["a"]))))
-        stop.append(t.d_final)
-        duration.append(float(t["t"][-1]))
-    return dict(zip(STYLE_METRICS, map(np.nanmean, (cruise, braking, stop, duration)), strict=True))
+    """Mean over episodes of each of `sumo_net.metrics.STYLE_METRICS` (episodes where a metric is NaN,
+    e.g. the time to stop of one that did not stop, are left out of its mean)."""
+    values = pd.DataFrame([style_values(t) for t in trajectories], columns=list(STYLE_METRICS))
+    return {name: float(values[name].mean()) for name in STYLE_METRICS}
 
 
 def make_demos(

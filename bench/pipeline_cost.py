@@ -103,7 +103,9 @@ def girl_timing(demos: DemoSet) -> dict[str, Any]:
 def evaluation_seconds(trained: Path, workers: int, out: Path) -> tuple[float, float]:
     """Wall time of `apprentice evaluate` on `trained` with the default batch (roads already built),
     and of its episodes on the workers alone (the rest is this process's reading and writing)."""
-    from apprentice.evaluation.runner import evaluate, load_batch, load_run, resolve_policies
+    from apprentice.evaluation.batch import load_batch
+    from apprentice.evaluation.resolve import load_run, resolve_policies
+    from apprentice.evaluation.runner import evaluate
 
     run = load_run(trained)
     policies, _ = resolve_policies(run, None)

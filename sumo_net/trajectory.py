@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from sumo_net import metrics
 from sumo_net.dynamics import G
 from sumo_net.env import STATE_FIELDS
 
@@ -91,8 +92,8 @@ def success(trajectory: Trajectory | Any, outcome: str | None = None) -> Verdict
     """DESIGN.md's success rule for one episode.
 
     - it ends at rest with d_stop in [0, 5] m;
-    - speed: from the first moment at or below the limit it never exceeds the limit by more than 2 %,
-      and a car that starts above the limit gets down to it within 5 s;
+    - speed: from the first moment at or below the limit (`metrics.settled`) it never exceeds the limit
+      by more than 2 %, and a car that starts above the limit gets down to it within 5 s;
     - comfort: |a| ≤ 0.55 g throughout.
 
     `trajectory` is a `Trajectory`, or any mapping of state-field columns (e.g. a DataFrame of one
@@ -100,27 +101,19 @@ def success(trajectory: Trajectory | Any, outcome: str | None = None) -> Verdict
     """
     if outcome is None:
         outcome = trajectory.outcome
-    t, v, a, d_stop, v_lim = (
-        np.asarray(trajectory[name], dtype=float) for name in ("t", "v", "a", "d_stop", "v_lim")
-    )
-    stop_distance = float(d_stop[-1])
-    stopped = outcome == "stopped" and STOP_WINDOW[0] <= stop_distance <= STOP_WINDOW[1]
-    legal = np.flatnonzero(v <= v_lim)
-    if legal.size:
-        settle_time = float(t[legal[0]] - t[0])
-        after = slice(legal[0], None)
-        overspeed = max(0.0, float(np.max(v[after] / v_lim[after])) - 1.0)
-    else:
-        settle_time, overspeed = float("inf"), float(np.max(v / v_lim)) - 1.0
+    stop = metrics.stop_distance(trajectory)
+    stopped = outcome == "stopped" and STOP_WINDOW[0] <= stop <= STOP_WINDOW[1]
+    settle_time = metrics.settle_time(trajectory)
+    overspeed = metrics.peak_overspeed(trajectory)
     speed_ok = settle_time <= SETTLE_TIME and overspeed <= OVERSPEED_TOLERANCE
-    peak = float(np.max(np.abs(a)))
+    peak = metrics.peak_abs_acceleration(trajectory)
     comfort_ok = peak <= COMFORT_LIMIT
     return Verdict(
         success=bool(stopped and speed_ok and comfort_ok),
         stopped_in_window=bool(stopped),
         speed_ok=bool(speed_ok),
         comfort_ok=bool(comfort_ok),
-        stop_distance=stop_distance,
+        stop_distance=stop,
         overspeed=overspeed,
         settle_time=settle_time,
         peak_abs_acceleration=peak,

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from apprentice.cli.main import main
-from apprentice.evaluation.runner import (
-    DEFAULT_BATCH,
+from apprentice.evaluation.batch import DEFAULT_BATCH, load_batch
+from apprentice.evaluation.results import (
     METRIC_COLUMNS,
-    load_batch,
     load_metrics,
     load_trajectories,
     trajectory_metrics,
@@ -151,7 +150,7 @@ def test_report_is_self_contained_and_says_what_is_absent(run, evaluated, tmp_pa
 
 def test_report_evaluates_first_when_the_run_has_no_evaluation(run, tmp_path, monkeypatch):
     """A bare `report` runs the default batch first; here the default batch is swapped for a tiny one."""
-    import apprentice.evaluation.runner as evaluate
+    import apprentice.evaluation.batch as evaluate
 
     tiny = tmp_path / "tiny.toml"
     tiny.write_text(f'[[case]]\nid = "road-60"\nspeed_kmh = 60\nscenario = "{DEFAULT_SCENARIO}"\n')

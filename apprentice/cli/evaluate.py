@@ -28,13 +28,9 @@ def _policy_names(spec: str | None) -> list[str] | None:
 
 def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None):
     """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does."""
-    from apprentice.evaluation.runner import (
-        EVALUATION_DIR,
-        evaluate,
-        load_batch,
-        load_run,
-        resolve_policies,
-    )
+    from apprentice.evaluation.batch import load_batch
+    from apprentice.evaluation.resolve import load_run, resolve_policies
+    from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
     run = load_run(run_dir)
     batch = load_batch(batch_path)
@@ -62,7 +58,7 @@ def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, wor
 
 def _batch(path: Path | None) -> Path:
     """The batch file given, or the default batch (configs/batches/default.toml)."""
-    from apprentice.evaluation.runner import DEFAULT_BATCH
+    from apprentice.evaluation.batch import DEFAULT_BATCH
 
     return DEFAULT_BATCH if path is None else path
 
@@ -73,7 +69,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 
 def _report(args: argparse.Namespace) -> None:
-    from apprentice.evaluation.runner import EVALUATION_DIR, load_run
+    from apprentice.evaluation.resolve import load_run
+    from apprentice.evaluation.runner import EVALUATION_DIR
     from apprentice.report.build import write_report
 
     run = load_run(args.run_dir)
@@ -87,17 +84,11 @@ def _report(args: argparse.Namespace) -> None:
 
 
 def _replay(args: argparse.Namespace) -> None:
-    from apprentice.evaluation.runner import (
-        WorkItem,
-        load_batch,
-        load_run,
-        prepare_scenarios,
-        replay,
-        resolve_policy,
-        run_reward,
-        trajectory_metrics,
-        write_fcd,
-    )
+    from apprentice.evaluation.batch import load_batch
+    from apprentice.evaluation.replay import replay, write_fcd
+    from apprentice.evaluation.resolve import load_run, prepare_scenarios, resolve_policy, run_reward
+    from apprentice.evaluation.results import trajectory_metrics
+    from apprentice.evaluation.runner import WorkItem
     from apprentice.report.build import replay_figure
 
     run = load_run(args.run_dir)

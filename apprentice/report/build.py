@@ -28,21 +28,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from apprentice.evaluation.runner import (
-    DEMOS_NAME,
-    HALF_G,
-    KMH,
-    REFERENCE_CASE,
-    STYLE_METRICS,
-    family_order,
-    load_metrics,
-    load_trajectories,
-    stop_error,
-)
+from apprentice.evaluation.batch import KMH
+from apprentice.evaluation.results import family_order, load_metrics, load_trajectories, stop_error
+from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_CASE
 from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, save_figure
+from sumo_net.metrics import HALF_G, STYLE_METRICS
 from sumo_net.trajectory import Trajectory
 
 BIN_WIDTH = 5.0

@@ -8,17 +8,18 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-import numpy as np
 import pandas as pd
 
 from irl.demos.dataset import DemoSet, episode_trajectory
-from sumo_net.dynamics import Dynamics, G, VehicleParams
+from sumo_net.dynamics import Dynamics, VehicleParams
 from sumo_net.files import save_figure
-from sumo_net.trajectory import SETTLE_TIME, success
+from sumo_net.metrics import HALF_G, peak_braking
+from sumo_net.trajectory import success
 
 
 def episode_metrics(demos: DemoSet) -> pd.DataFrame:
-    """One row per episode: its per-episode columns and `sumo_net.success` with its parts."""
+    """One row per episode: its per-episode columns, `sumo_net.success` with its parts (the peak
+    overspeed is success's: once settled, `sumo_net.metrics.peak_overspeed`) and the peak braking."""
     dynamics = (
         Dynamics(VehicleParams(**demos.meta["vehicle"])) if "vehicle" in demos.meta else Dynamics()
     )
@@ -33,24 +34,13 @@ def episode_metrics(demos: DemoSet) -> pd.DataFrame:
                 "rows": len(rows),
                 "success": verdict.success,
                 "stop_distance": verdict.stop_distance,
-                "peak_overspeed": peak_overspeed(trajectory),
+                "peak_overspeed": verdict.overspeed,
                 "peak_abs_a": verdict.peak_abs_acceleration,
-                "peak_braking": max(0.0, -float(np.min(trajectory["a"]))),
+                "peak_braking": peak_braking(trajectory),
                 "mean_speed": float(rows["v"].mean()),
             }
         )
     return pd.DataFrame.from_records(records)
-
-
-def peak_overspeed(trajectory) -> float:
-    """Largest v / v_lim − 1 once the car had its chance to settle: after it first reaches the limit or
-    after `SETTLE_TIME`, whichever comes first (so a start above the limit does not count)."""
-    t, v, v_lim = trajectory["t"], trajectory["v"], trajectory["v_lim"]
-    legal = np.flatnonzero(v <= v_lim)
-    settled = t - t[0] >= SETTLE_TIME
-    if legal.size:
-        settled[legal[0] :] = True
-    return max(0.0, float(np.max(v[settled] / v_lim[settled], initial=1.0)) - 1.0)
 
 
 def summary(demos: DemoSet) -> pd.DataFrame:
@@ -89,7 +79,7 @@ def plot(demos: DemoSet, out: str | Path) -> Path:
     limit = demos.rows.groupby("d_stop")["v_lim"].first()
     ax_v.step(limit.index, limit.to_numpy() * 3.6, color="k", lw=1.2, where="post", label="speed limit")
     for sign in (1, -1):
-        ax_a.axhline(sign * 0.5 * G, color="k", ls="--", lw=1.0, label="±0.5 g" if sign > 0 else None)
+        ax_a.axhline(sign * HALF_G, color="k", ls="--", lw=1.0, label="±0.5 g" if sign > 0 else None)
     ax_v.set_ylabel("speed (km/h)")
     ax_a.set_ylabel("acceleration (m/s²)")
     ax_a.set_xlabel("distance to the stop line (m)")

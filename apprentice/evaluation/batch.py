@@ -1,0 +1,277 @@
+"""Batch files: the cases of an evaluation, as grids or one by one (`load_batch`).
+
+A case is a scenario (a folder, or a road built from parameters: approach length, limits, stop type)
+and an initial speed, with its own seed (from the batch seed and the case id, so the numbers do not
+depend on the case's place or on the number of workers).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from apprentice.pipeline import ROOT
+from sumo_net.dynamics import VehicleParams
+from sumo_net.errors import InputError, check_known_keys
+
+KMH = 1.0 / 3.6
+"""m/s per km/h: batch files and tables speak km/h, everything inside m/s."""
+
+DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
+
+
+@dataclass(frozen=True)
+class RoadSpec:
+    """A road for `sumo_net.build.build_scenario`: positions in m from the start, limits in m/s."""
+
+    approach: float
+    after: float = 100.0
+    limits: tuple[tuple[float, float], ...] = ((0.0, 60.0 * KMH),)
+    stop_type: str = "priority_stop"
+
+    def layout(self, vehicle: VehicleParams):
+        """The `RoadLayout` of this road with the run's vehicle (raises InputError for bad values)."""
+        from sumo_net.build import RoadLayout
+
+        return RoadLayout(
+            self.approach, self.after, self.limits, stop_type=self.stop_type, vehicle=vehicle
+        )
+
+    def key(self, vehicle: VehicleParams) -> str:
+        """Hash of the parameters (and the vehicle): the road's folder name in the scenario cache."""
+        data = {"road": asdict(self), "vehicle": vehicle.as_dict()}
+        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class EvalCase:
+    """One case of a batch: a road (built) or a scenario folder, and an initial speed (m/s)."""
+
+    case_id: str
+    family: str
+    initial_speed: float
+    seed: int
+    road: RoadSpec | None = None
+    scenario: str | None = None
+    """The scenario folder: given in the batch, or the cache folder once `prepare_scenarios` built it."""
+
+    @property
+    def approach(self) -> float:
+        """Nominal distance (m) from the start to the stop line (NaN for a scenario folder)."""
+        return self.road.approach if self.road is not None else math.nan
+
+
+@dataclass(frozen=True)
+class Batch:
+    """A batch file's cases."""
+
+    path: Path
+    name: str
+    seed: int
+    cases: tuple[EvalCase, ...]
+
+    def case(self, case_id: str) -> EvalCase:
+        """The case `case_id`; InputError listing some known ids if there is none."""
+        for case in self.cases:
+            if case.case_id == case_id:
+                return case
+        known = ", ".join(c.case_id for c in self.cases[:5])
+        raise InputError(
+            f"{self.path}: no case {case_id!r} (e.g. {known}, ... {len(self.cases)} in all)"
+        )
+
+
+_TOP_KEYS = ("name", "description", "seed", "grid", "case")
+_ROAD_KEYS = ("approach_m", "after_m", "limits", "stop_type")
+_GRID_KEYS = ("family", "speeds_kmh", "scenario", *_ROAD_KEYS)
+_CASE_KEYS = ("id", "family", "speed_kmh", "scenario", *_ROAD_KEYS)
+
+
+def load_batch(path: str | Path) -> Batch:
+    """Read and check a batch file; any problem is an InputError naming the file and the entry.
+
+    The cases come in the order of the file's grids, then of its single cases.
+
+    ```toml
+    name = "default"          # optional
+    seed = 0                  # optional: each case's seed derives from it and the case id
+    [[grid]]                  # speeds × approach lengths (or × one scenario folder)
+    family = "seen"
+    speeds_kmh = [30, 45, 60]
+    approach_m = [200, 400]
+    limits = [[0, 60]]        # [position m from the start, limit km/h], optional (default 60 km/h)
+    stop_type = "priority_stop"   # or "allway_stop", optional
+    after_m = 100             # road after the stop line (m), optional
+    [[case]]                  # one case: a built road or a scenario folder (relative to this file)
+    id = "my-road-50"         # optional
+    speed_kmh = 50
+    scenario = "../../sumo_net/scenarios/default"
+    ```
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such batch file") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the batch file ({error.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: malformed TOML ({error})") from None
+    _check_keys(path, "the batch file", data, _TOP_KEYS)
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"{path}: seed must be a non-negative integer, got {seed!r}")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str):
+        raise InputError(f"{path}: name must be a string, got {name!r}")
+    grids, singles = data.get("grid", []), data.get("case", [])
+    for key, tables in (("grid", grids), ("case", singles)):
+        if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+            raise InputError(f"{path}: {key} must be tables: write [[{key}]]")
+    cases: list[EvalCase] = []
+    for number, grid in enumerate(grids, start=1):
+        cases += _grid_cases(path, f"[[grid]] #{number}", grid, seed)
+    for number, table in enumerate(singles, start=1):
+        cases.append(_single_case(path, f"[[case]] #{number}", table, seed, number))
+    if not cases:
+        raise InputError(f"{path}: no cases (add [[grid]] or [[case]] tables)")
+    seen: set[str] = set()
+    for case in cases:
+        if case.case_id in seen:
+            raise InputError(
+                f"{path}: duplicate case id {case.case_id!r} (give the entries other families)"
+            )
+        seen.add(case.case_id)
+    return Batch(path, name, seed, tuple(cases))
+
+
+def _check_keys(path: Path, where: str, table: Mapping[str, Any], known: Sequence[str]) -> None:
+    check_known_keys(table, known, f"key(s) in {where}", str(path))
+
+
+def _positive(path: Path, where: str, key: str, value: Any) -> float:
+    """A positive finite number, or an InputError naming the entry."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (0 < value < math.inf):
+        raise InputError(f"{path}: {where}: {key} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _speed(path: Path, where: str, key: str, value: Any) -> float:
+    """An initial speed in km/h, checked, as m/s."""
+    kmh = _positive(path, where, key, value)
+    if not 1.0 <= kmh <= 150.0:
+        raise InputError(f"{path}: {where}: {key} {kmh:g} km/h is outside 1–150 km/h")
+    return kmh * KMH
+
+
+def _family(path: Path, where: str, value: Any, default: str | None) -> str:
+    if value is None and default is not None:
+        return default
+    if not isinstance(value, str) or not value.replace("-", "").replace("_", "").isalnum():
+        raise InputError(
+            f"{path}: {where}: family must be a word (letters, digits, - or _), got {value!r}"
+        )
+    return value
+
+
+def _limits(path: Path, where: str, value: Any) -> tuple[tuple[float, float], ...]:
+    """`[[0, 60], [150, 40]]` (position m, limit km/h) → ((0, 16.67), (150, 11.11)) in m, m/s."""
+    pairs = value if isinstance(value, list) else None
+    ok = bool(pairs) and all(
+        isinstance(p, list)
+        and len(p) == 2
+        and all(isinstance(x, int | float) and not isinstance(x, bool) for x in p)
+        for p in pairs
+    )
+    if not ok:
+        raise InputError(
+            f"{path}: {where}: limits must be [[position m, limit km/h], ...], e.g. [[0, 60], [150, 40]]"
+        )
+    return tuple((float(p), float(kmh) * KMH) for p, kmh in pairs)
+
+
+def _road(path: Path, where: str, table: Mapping[str, Any], approach: Any) -> RoadSpec:
+    road = RoadSpec(
+        approach=_positive(path, where, "approach_m", approach),
+        after=_positive(path, where, "after_m", table.get("after_m", 100.0)),
+        limits=_limits(path, where, table.get("limits", [[0, 60]])),
+        stop_type=table.get("stop_type", "priority_stop"),
+    )
+    try:
+        road.layout(VehicleParams())
+    except InputError as error:
+        raise InputError(f"{path}: {where}: {error}") from None
+    return road
+
+
+def _scenario_folder(path: Path, where: str, table: Mapping[str, Any]) -> str:
+    value = table["scenario"]
+    given = sorted(set(_ROAD_KEYS) & set(table))
+    if given:
+        raise InputError(f"{path}: {where}: give scenario or {', '.join(given)}, not both")
+    if not isinstance(value, str) or not value:
+        raise InputError(f"{path}: {where}: scenario must be a folder path, got {value!r}")
+    folder = (path.parent / value).resolve()
+    if not folder.exists():
+        raise InputError(f"{path}: {where}: scenario {value!r} does not exist ({folder})")
+    return str(folder)
+
+
+def _seed(batch_seed: int, case_id: str) -> int:
+    """A case's seed: from the batch seed and its id, so it does not depend on the case's place."""
+    return (batch_seed * 1_000_003 + zlib.crc32(case_id.encode())) % 2**31
+
+
+def _grid_cases(path: Path, where: str, grid: Mapping[str, Any], seed: int) -> list[EvalCase]:
+    _check_keys(path, where, grid, _GRID_KEYS)
+    for key in ("family", "speeds_kmh"):
+        if key not in grid:
+            raise InputError(f"{path}: {where}: missing {key}")
+    family = _family(path, where, grid["family"], None)
+    speeds = grid["speeds_kmh"]
+    if not isinstance(speeds, list) or not speeds:
+        raise InputError(f"{path}: {where}: speeds_kmh must be a non-empty list of km/h")
+    speeds = [_speed(path, where, "speeds_kmh", s) for s in speeds]
+    if "scenario" in grid:
+        folder = _scenario_folder(path, where, grid)
+        roads: list[tuple[str, RoadSpec | None, str | None]] = [(Path(folder).name, None, folder)]
+    else:
+        approaches = grid.get("approach_m")
+        if not isinstance(approaches, list) or not approaches:
+            raise InputError(f"{path}: {where}: give approach_m (a list of m) or scenario (a folder)")
+        roads = []
+        for approach in approaches:
+            road = _road(path, where, grid, approach)
+            roads.append((f"a{road.approach:g}", road, None))
+    cases = []
+    for label, road, folder in roads:
+        for v0 in speeds:
+            case_id = f"{family}-{label}-v{v0 / KMH:g}"
+            cases.append(EvalCase(case_id, family, v0, _seed(seed, case_id), road, folder))
+    return cases
+
+
+def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, number: int) -> EvalCase:
+    _check_keys(path, where, table, _CASE_KEYS)
+    if "speed_kmh" not in table:
+        raise InputError(f"{path}: {where}: missing speed_kmh")
+    family = _family(path, where, table.get("family"), "custom")
+    v0 = _speed(path, where, "speed_kmh", table["speed_kmh"])
+    case_id = table.get("id", f"{family}-case{number}")
+    if not isinstance(case_id, str) or not case_id or any(c.isspace() for c in case_id):
+        raise InputError(f"{path}: {where}: id must be a word without spaces, got {case_id!r}")
+    if "scenario" in table:
+        return EvalCase(
+            case_id, family, v0, _seed(seed, case_id), None, _scenario_folder(path, where, table)
+        )
+    if "approach_m" not in table:
+        raise InputError(f"{path}: {where}: give approach_m (m) or scenario (a folder)")
+    road = _road(path, where, table, table["approach_m"])
+    return EvalCase(case_id, family, v0, _seed(seed, case_id), road, None)

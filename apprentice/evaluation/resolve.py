@@ -1,0 +1,184 @@
+"""What an evaluation runs: the run folder, the cases' scenarios (built roads cached in the run) and the
+policies.
+
+Policies: `sumo` (SUMO's driver model in the demonstrator's style preset, without per-episode draws:
+the reference), `expert` (the MLE policy: behaviour cloning), `reinforce`, `ddpg`, or a policy file
+(.npz/.pt); every one acts deterministically. Built roads are cached under
+`runs/<name>/scenarios/<hash of the parameters>/` and built once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+from apprentice.evaluation.batch import EvalCase, RoadSpec
+from apprentice.pipeline import DEFAULTS, Run, load_config, policy_files
+from irl.reward import Reward
+from sumo_net.dynamics import VehicleParams
+from sumo_net.errors import InputError
+from sumo_net.files import write_json
+from sumo_net.rollout import Policy
+from sumo_net.scenario import Scenario, ScenarioError
+
+SCENARIO_CACHE = "scenarios"
+"""Built scenarios inside a run: `<run>/scenarios/<hash>/`."""
+BUILTIN_POLICIES = ("sumo", "expert", "reinforce", "ddpg")
+
+
+def load_run(folder: str | Path) -> Run:
+    """A run folder and its config (`config.toml`, or the defaults when the run has none)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such run folder")
+    config_path = folder / "config.toml"
+    if config_path.is_file():
+        config = load_config(config_path)
+    else:
+        config = {section: dict(values) for section, values in DEFAULTS.items()}
+    return Run(folder, config)
+
+
+def prepare_scenarios(run: Run, cases: Sequence[EvalCase]) -> tuple[list[EvalCase], dict[str, str]]:
+    """Build (once, cached in the run) every road the cases need; cases with their scenario folders.
+
+    Returns the cases and, by case id, the error of a road that could not be built (such a case is
+    recorded as failed; the others run).
+    """
+    vehicle = Scenario.load(run.scenario).vehicle  # the training road's car drives every road
+    built: dict[str, str] = {}
+    failed: dict[str, str] = {}
+    errors: dict[str, str] = {}
+    prepared = []
+    for case in cases:
+        if case.road is None:
+            prepared.append(case)
+            continue
+        key = case.road.key(vehicle)
+        if key not in built and key not in failed:
+            try:
+                built[key] = str(_cached_scenario(run.path(SCENARIO_CACHE) / key, case.road, vehicle))
+            except (ScenarioError, OSError) as error:
+                failed[key] = f"{type(error).__name__}: {error}"
+        if key in failed:
+            errors[case.case_id] = failed[key]
+        prepared.append(replace(case, scenario=built.get(key)))
+    return prepared, errors
+
+
+def _cached_scenario(folder: Path, road: RoadSpec, vehicle: VehicleParams) -> Path:
+    """The road's folder in the cache, built with `build_scenario` unless a loadable one is there."""
+    from sumo_net.build import build_scenario
+
+    if folder.is_dir():
+        try:
+            Scenario.load(folder)
+            return folder
+        except ScenarioError:
+            pass  # a damaged cache entry: build it again
+    build_scenario(folder, road.layout(vehicle), force=True)
+    write_json(folder / "parameters.json", {"road": asdict(road), "vehicle": vehicle.as_dict()})
+    return folder
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A policy to evaluate: its name, what `--policy` takes to name it again, and how it acts."""
+
+    name: str
+    argument: str
+    policy: Policy | None = None
+    """The deterministic policy (None for `sumo`)."""
+    preset: dict[str, str] | None = None
+    """`sumo`'s driver attributes (the style preset without draws); None for learned policies."""
+    source: str = ""
+    """Where it came from: a file, or the scenario's style preset."""
+
+
+def resolve_policies(run: Run, names: Sequence[str] | None) -> tuple[list[PolicySpec], list[str]]:
+    """The policies to evaluate, and notes on the built-in ones the run lacks.
+
+    `names` None: `sumo` and every trained policy the run holds (the others are noted as absent). Given
+    names must exist: an unknown name or a missing artifact is an InputError.
+    """
+    files = policy_files(run)
+    notes = []
+    if names is None:
+        names = [n for n in BUILTIN_POLICIES if n == "sumo" or n in files]
+        notes = [
+            f"{n}: absent (no {_artifact(run, n)})"
+            for n in BUILTIN_POLICIES
+            if n != "sumo" and n not in files
+        ]
+    specs = []
+    for name in dict.fromkeys(names):
+        spec = resolve_policy(run, name)
+        if spec.name in {s.name for s in specs}:
+            raise InputError(f"two policies are both named {spec.name!r}: rename one file")
+        specs.append(spec)
+    if not specs:
+        raise InputError("no policies to evaluate")
+    return specs, notes
+
+
+def _artifact(run: Run, name: str) -> Path:
+    from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY
+
+    relative = {"expert": "expert_policy.npz", "reinforce": REINFORCE_POLICY, "ddpg": DDPG_POLICY}[name]
+    return run.path(relative)
+
+
+def resolve_policy(run: Run, name: str) -> PolicySpec:
+    """One policy by name (`sumo`, `expert`, `reinforce`, `ddpg`) or by file (.npz / .pt)."""
+    from agent.policies import load_policy
+
+    if name == "sumo":
+        scenario = Scenario.load(run.scenario)
+        style = str(run.config["demos"]["style"])
+        return PolicySpec(name, name, preset=style_preset(scenario, style), source=f"style_{style}")
+    if name in BUILTIN_POLICIES:
+        path = _artifact(run, name)
+        if not path.is_file():
+            raise InputError(
+                f"{run.folder}: policy {name!r} needs {path}, which is absent (train it first)"
+            )
+        return PolicySpec(name, name, policy=load_policy(path), source=str(path))
+    path = Path(name)
+    if path.suffix in (".npz", ".pt"):
+        if not path.is_file():
+            raise InputError(f"{path}: no such policy file")
+        return PolicySpec(path.stem, name, policy=load_policy(path), source=str(path))
+    raise InputError(
+        f"unknown policy {name!r} (choose from {', '.join(BUILTIN_POLICIES)}, or give a .npz/.pt file)"
+    )
+
+
+def style_preset(scenario: Scenario, style: str) -> dict[str, str]:
+    """A style's own vType attributes (`style_<name>` in the route file), without its draws."""
+    from irl.demos.sumo_drivers import styles
+
+    presets = styles(scenario)
+    if style not in presets:
+        raise InputError(
+            f"{scenario.route_files[0]}: no style {style!r} (vTypes style_<name>: "
+            f"{', '.join(sorted(presets)) or 'none'})"
+        )
+    return {k: v for k, v in presets[style].items() if k != "id"}
+
+
+def reference_driver(scenario: Scenario, preset: Mapping[str, str]) -> dict[str, str]:
+    """SUMO's driver for `scenario`: the scenario's car (the ego's vType) driven with `preset`.
+
+    `irl.demos.sumo_drivers.draw_driver` without the draws: the reference policy is the preset itself.
+    """
+    from irl.demos.sumo_drivers import EGO_ATTRIBUTES
+
+    ego = scenario.vtypes[scenario.ego_type]
+    return {**{k: ego[k] for k in EGO_ATTRIBUTES if k in ego}, **preset}
+
+
+def run_reward(run: Run) -> Reward | None:
+    """The recovered reward (girl.json), or None when the run has no GIRL result yet."""
+    path = run.path("girl.json")
+    return Reward.from_girl(path) if path.is_file() else None
