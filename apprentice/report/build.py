@@ -20,15 +20,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from apprentice.evaluation.runner import (
-    DEMOS_NAME,
-    REFERENCE_CASE,
-    STYLE_METRICS,
-    family_order,
-    load_metrics,
-    load_trajectories,
-    stop_error,
-)
+from apprentice.evaluation.results import family_order, load_metrics, load_trajectories, stop_error
+from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_CASE
 from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run
 from apprentice.report.blocks import (
     PERCENT,
@@ -47,6 +40,7 @@ from apprentice.report.blocks import (
 from apprentice.report.figures import BAND_PERCENTILES, BIN_WIDTH, girl_figure, policy_figure
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write
+from sumo_net.metrics import STYLE_METRICS
 
 WORST_CASES = 3
 """Worst cases listed per policy."""
