@@ -20,6 +20,10 @@ if TYPE_CHECKING:
 HALF_G = 0.5 * G
 """The paper's comfort kink (m/s²): ϕ3's critical value, the red lines of Fig. 4/5."""
 
+SETTLE_TIME = 5.0
+"""A car that starts above the limit must get down to it within this many seconds (s); from then on
+it is held to the limit whether it got there or not."""
+
 CRUISE_QUANTILE = 0.9
 """Cruise speed = this quantile of v / v_lim once settled (`cruise_ratio`)."""
 
@@ -51,10 +55,14 @@ def settled_index(trajectory: Trajectory | Any) -> int | None:
 
 
 def settled(trajectory: Trajectory | Any) -> np.ndarray:
-    """(T + 1,) bool: the states from `settled_index` on; every state when the car never settles (then
-    all of its speeding counts)."""
+    """(T + 1,) bool: the states the car is held to the limit in, from the first at or below it
+    (`settled_index`) or from `SETTLE_TIME` after the start, whichever comes first. A car that stays
+    above the limit is measured on its speeding after its 5 s of grace, not only on its braking tail;
+    the success rule's verdict is the same under either start (its speed test fails past 5 s anyway)."""
+    t = column(trajectory, "t")
     index = settled_index(trajectory)
-    return np.arange(len(column(trajectory, "t"))) >= (0 if index is None else index)
+    grace = int(np.searchsorted(t - t[0], SETTLE_TIME - 1e-9))
+    return np.arange(len(t)) >= (grace if index is None else min(index, grace))
 
 
 def settle_time(trajectory: Trajectory | Any) -> float:

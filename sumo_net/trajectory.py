@@ -17,8 +17,6 @@ STOP_WINDOW = (0.0, 5.0)
 OVERSPEED_TOLERANCE = 0.02
 """Once at or below the limit, the car may exceed it by at most this share."""
 
-SETTLE_TIME = 5.0
-"""A car that starts above the limit must get down to it within this many seconds."""
 
 COMFORT_LIMIT = 0.55 * G
 """|a| (m/s²) allowed throughout: a margin over the 0.5 g kink of the paper's comfort feature ϕ3."""
@@ -105,7 +103,7 @@ def success(trajectory: Trajectory | Any, outcome: str | None = None) -> Verdict
     stopped = outcome == "stopped" and STOP_WINDOW[0] <= stop <= STOP_WINDOW[1]
     settle_time = metrics.settle_time(trajectory)
     overspeed = metrics.peak_overspeed(trajectory)
-    speed_ok = settle_time <= SETTLE_TIME and overspeed <= OVERSPEED_TOLERANCE
+    speed_ok = settle_time <= metrics.SETTLE_TIME and overspeed <= OVERSPEED_TOLERANCE
     peak = metrics.peak_abs_acceleration(trajectory)
     comfort_ok = peak <= COMFORT_LIMIT
     return Verdict(

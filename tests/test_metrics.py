@@ -51,19 +51,20 @@ def test_speeding_once_settled(braking):
     assert metrics.peak_overspeed(episode([9.0, 8.0, 0.0])) == 0.0
 
 
-def test_a_car_that_never_settles_counts_all_of_its_speeding():
+def test_a_car_that_never_settles_is_held_to_the_limit_after_its_grace():
     never = episode([13.0, 12.0, 11.5, 11.0, 10.5, 10.2, 10.2])
-    assert metrics.settled_index(never) is None and metrics.settled(never).all()
+    assert metrics.settled_index(never) is None
+    assert metrics.settled(never).tolist() == [False] * 5 + [True] * 2  # from t = 5 s on
     assert metrics.settle_time(never) == math.inf
-    assert metrics.peak_overspeed(never) == pytest.approx(0.3)  # 13 m/s at the start, not 10.2 after 5 s
+    assert metrics.peak_overspeed(never) == pytest.approx(0.02)  # 10.2 m/s after 5 s, not 13 at the start
     assert success(never).overspeed == metrics.peak_overspeed(never)
 
 
-def test_settling_late_is_not_settling_at_the_settle_time():
-    """Down to the limit only at t = 6 s: the 11 m/s at t = 5 s is before settling and does not count."""
+def test_settling_late_is_held_to_the_limit_from_the_settle_time():
+    """Down to the limit only at t = 6 s: the 11 m/s at t = 5 s, past the grace, counts."""
     late = episode([12.0, 12.0, 12.0, 12.0, 12.0, 11.0, 10.0, 10.1, 5.0])
     assert metrics.settle_time(late) == 6.0
-    assert metrics.peak_overspeed(late) == pytest.approx(0.01)
+    assert metrics.peak_overspeed(late) == pytest.approx(0.1)
     assert not success(late).speed_ok  # 6 s > SETTLE_TIME, though the overspeed is within 2 %
 
 
