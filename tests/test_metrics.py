@@ -56,9 +56,7 @@ def test_a_car_that_never_settles_is_held_to_the_limit_after_its_grace():
     assert metrics.settled_index(never) is None
     assert metrics.settled(never).tolist() == [False] * 5 + [True] * 2  # from t = 5 s on
     assert metrics.settle_time(never) == math.inf
-    assert metrics.peak_overspeed(never) == pytest.approx(
-        0.02
-    )  # 10.2 m/s after 5 s, not 13 at t = 0
+    assert metrics.peak_overspeed(never) == pytest.approx(0.02)  # 10.2 m/s after 5 s, not 13 at t = 0
     assert success(never).overspeed == metrics.peak_overspeed(never)
 
 
