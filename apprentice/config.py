@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tomllib
 import types
 import typing
@@ -21,9 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from sumo_net.errors import InputError, check_known_keys
+from sumo_net.files import is_safe_name
 
-SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
-"""A run name: one safe path component (no '/', no '..', no leading dot)."""
 MAX_WORKERS_PER_CORE = 4
 
 
@@ -35,7 +33,7 @@ class RunSection:
     workers: int = 2
 
     def __post_init__(self) -> None:
-        if not SAFE_NAME.fullmatch(self.name):
+        if not is_safe_name(self.name):
             raise ValueError(f"name {self.name!r} must be a plain folder name (letters, digits, . _ -)")
         most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
         if not 0 <= self.workers <= most:

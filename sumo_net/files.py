@@ -7,6 +7,8 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import re
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -16,6 +18,15 @@ from typing import IO, Any
 from sumo_net.errors import InputError
 
 PARTIAL_SUFFIX = ".partial"
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+"""A name from an input that becomes a file or folder name: one path component, no '/', no '..',
+no leading dot or dash."""
+
+
+def is_safe_name(name: object) -> bool:
+    """Whether `name` (a run name, a case id) can be used as a file name without leaving its folder."""
+    return isinstance(name, str) and SAFE_NAME.fullmatch(name) is not None
 
 
 def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = False) -> Path:
@@ -93,5 +104,35 @@ def remove_partials(folder: str | Path) -> list[Path]:
     holding the folder's lock, so that no live writer's file is among them."""
     stale = sorted(Path(folder).rglob(f".*{PARTIAL_SUFFIX}"))
     for path in stale:
-        path.unlink(missing_ok=True)
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
     return stale
+
+
+def write_folder(out: str | Path, write: Callable[[Path], Any], marker: str) -> Any:
+    """Build a folder of results as a whole: `write(staging)` fills a staging folder beside `out`,
+    which then replaces `out`, so a reader sees the old folder or the new one, never a mix.
+
+    `out` may only be replaced if it is missing or holds the file `marker` that this function leaves
+    in every folder it makes; anything else (a user's folder) is refused, never deleted.
+    """
+    out = Path(out)
+    if out.exists() and not (out / marker).is_file():
+        raise InputError(f"{out}: exists and was not made by this command (no {marker}): not replaced")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=PARTIAL_SUFFIX, dir=out.parent))
+    try:
+        result = write(staging)
+        (staging / marker).touch()
+        if out.exists():
+            retired = staging.with_name(f"{staging.name}.old")
+            os.replace(out, retired)
+            os.replace(staging, out)
+            shutil.rmtree(retired)
+        else:
+            os.replace(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return result

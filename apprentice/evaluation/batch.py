@@ -20,6 +20,7 @@ from typing import Any
 from apprentice.pipeline import ROOT
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
+from sumo_net.files import is_safe_name
 
 KMH = 1.0 / 3.6
 """m/s per km/h: batch files and tables speak km/h, everything inside m/s."""
@@ -253,9 +254,18 @@ def _grid_cases(path: Path, where: str, grid: Mapping[str, Any], seed: int) -> l
     cases = []
     for label, road, folder in roads:
         for v0 in speeds:
-            case_id = f"{family}-{label}-v{v0 / KMH:g}"
+            case_id = _case_id(path, where, f"{family}-{label}-v{v0 / KMH:g}")
             cases.append(EvalCase(case_id, family, v0, _seed(seed, case_id), road, folder))
     return cases
+
+
+def _case_id(path: Path, where: str, case_id: Any) -> str:
+    """A case id, which names the case's files (replays, trajectories): a safe file name."""
+    if not is_safe_name(case_id):
+        raise InputError(
+            f"{path}: {where}: case id {case_id!r} must be a plain file name (letters, digits, . _ -)"
+        )
+    return case_id
 
 
 def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, number: int) -> EvalCase:
@@ -264,9 +274,7 @@ def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, nu
         raise InputError(f"{path}: {where}: missing speed_kmh")
     family = _family(path, where, table.get("family"), "custom")
     v0 = _speed(path, where, "speed_kmh", table["speed_kmh"])
-    case_id = table.get("id", f"{family}-case{number}")
-    if not isinstance(case_id, str) or not case_id or any(c.isspace() for c in case_id):
-        raise InputError(f"{path}: {where}: id must be a word without spaces, got {case_id!r}")
+    case_id = _case_id(path, where, table.get("id", f"{family}-case{number}"))
     if "scenario" in table:
         return EvalCase(
             case_id, family, v0, _seed(seed, case_id), None, _scenario_folder(path, where, table)

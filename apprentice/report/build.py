@@ -39,7 +39,7 @@ from apprentice.report.blocks import (
 )
 from apprentice.report.figures import BAND_PERCENTILES, BIN_WIDTH, girl_figure, policy_figure
 from sumo_net.errors import InputError
-from sumo_net.files import atomic_write
+from sumo_net.files import write_folder
 from sumo_net.metrics import STYLE_METRICS
 
 WORST_CASES = 3
@@ -376,13 +376,29 @@ def build_blocks(run: Run, evaluation: Path, figures: Path) -> list[Block]:
     return blocks
 
 
+REPORT_MARKER = ".apprentice-report"
+"""Left in every report folder: `write_report` replaces only a folder that has it."""
+REPORT_FILES = {"report.html", "report.md", "figures"}
+"""What a report folder holds: one made before the marker existed is recognised by it."""
+
+
 def write_report(run: Run, evaluation: str | Path, out: str | Path) -> tuple[Path, Path]:
-    """Write `out/report.html` (self-contained) and `out/report.md` (figures in `out/figures/`)."""
+    """Write `out/report.html` (self-contained) and `out/report.md` (figures in `out/figures/`).
+
+    The folder is built whole beside `out` and then swapped in, so a killed report leaves the previous
+    one intact, never a mix of old figures and new pages.
+    """
     evaluation, out = Path(evaluation), Path(out)
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
-    blocks = build_blocks(run, evaluation, figures)
     title = f"apprentice-drive evaluation: {run.folder.name}"
-    markdown = atomic_write(out / "report.md", lambda f: f.write(render_markdown(title, blocks, out)))
-    page = atomic_write(out / "report.html", lambda f: f.write(render_html(title, blocks)))
-    return page, markdown
+
+    def write(folder: Path) -> None:
+        figures = folder / "figures"
+        figures.mkdir()
+        blocks = build_blocks(run, evaluation, figures)
+        (folder / "report.md").write_text(render_markdown(title, blocks, folder))
+        (folder / "report.html").write_text(render_html(title, blocks))
+
+    if out.is_dir() and {p.name for p in out.iterdir()} <= REPORT_FILES:
+        (out / REPORT_MARKER).touch()
+    write_folder(out, write, REPORT_MARKER)
+    return out / "report.html", out / "report.md"
