@@ -15,50 +15,16 @@ n = 1 the target is the paper's. The reward comes from `irl.reward.WeightedRewar
 holds the absorbing tail γ/(1 − γ) ωᵀϕ_abs (DESIGN.md), so the bootstrap is zeroed at `terminated` (at
 rest, or past the line) and kept at `truncated` (the time limit).
 
-Exploration (Algorithm 1, and what we changed). The paper adds `np.random.normal(a, var)` with var = 3
-(numpy's scale: a standard deviation), multiplies var by 0.999 per step once the memory is full and clips
-the pedal to [-1, 1]: `exploration="paper"` is exactly that. On our pedal it does not learn: clipped
-N(a, 3) is nearly random ±1, −1 brakes at −9.5 m/s² while +1 gives +2.7 m/s², so every noisy episode
-stops within ~110 m of the start and the 15,000-transition memory fills only after ~250 episodes.
-`bench/ddpg_exploration.py` measured candidates on the paper's reward (ω = (0.5512, 0.1562, 0.2926), the
-`paper` features): the episode from which the greedy policy (from 60 km/h) succeeded 20 times in a row,
-seeds 0, 1, 2 (— = not within 300 episodes), and the final policies' successes from 30/50/60/70 km/h:
+Exploration (Algorithm 1, and what we changed): `agent.noise.GaussianPedalNoise`, a ~ clip(N(μ(s), σ),
+−1, 1) with σ ×0.999 per step once learning has started.
 
-    candidate               change from the paper                          solved        final
-    paper                   none (Algorithm 1)                             —, —, —       6/12
-    paper_random_starts     learning from 2,000 transitions, random starts —, —, —       1/12
-    paper_throttle          noise never brakes harder than the actor       —, —, —       0/12
-    paper_nstep             5-step targets                                 —, —, —       2/12
-    small_noise             σ₀ = 0.1                                       85, —, 270    7/12
-    small_noise_early       σ₀ = 0.1, learning from 2,000 transitions      —, 87, —      6/12
-    small_noise_nstep       σ₀ = 0.1, 5-step targets                       71, 97, 68    11/12
-    small_noise_nstep10     σ₀ = 0.1, 10-step targets                      60, 54, 59    9/12
-    nstep_random_starts     σ₀ = 0.1, 5-step, half the episodes random     60, 118, 134  12/12
+- `exploration="paper"` is Algorithm 1 verbatim: σ₀ = 3 (its var = 3, numpy's scale), 1-step targets,
+  learning once the memory is full. On our pedal it does not learn: clipped N(μ, 3) is nearly random ±1.
+- The default, `exploration="small_noise_nstep"`, changes two numbers: σ₀ = 0.1 (the noisy episodes
+  stay near the actor's own drive, so the memory fills with whole approaches) and 5-step targets.
 
-Over seeds 0–5: `small_noise_nstep` 6/6 solved (median episode 70.5, 64–97), final 22/24;
-`small_noise_nstep10` 6/6 (56.5), 19/24; `nstep_random_starts` 5/6 (124), 21/24. Why: with σ₀ = 0.1 the
-noisy episodes stay near the actor's own drive (≈ coasting at first, ~410 steps, stopping 40–100 m
-short), so the memory fills by episode 35–37 (the paper: "first 50 episodes") with drives over most of
-the approach instead of ±1 stops near the start. Alone it finds the stop (first greedy success at a
-median episode 54) but does not hold it: the reward's optimum lies on two hinges (ϕ2 at the limit, ϕ3 at
-0.5 g; success allows +2 % and 0.55 g), and our reading is that one-step targets at 10 Hz, which move
-the stop's value back one step per backup, leave ∂Q/∂a too noisy to settle there; 5-step targets move
-it five steps. Throttle-side noise, an early start, random starts or n-step targets do not rescue the
-paper's σ₀ = 3: its memory still fills with short ±1 episodes.
-
-The default, `exploration="small_noise_nstep"`, is the smallest change that learned reliably: two
-numbers (σ₀ 3 → 0.1, n 1 → 5), every seed solved by episode 97 (the paper: ~190). 10-step targets solve
-sooner but their final policies fail more often from 70 km/h; random starts cost more episodes without
-a gain over six seeds. Every final-policy failure of these three is from 70 km/h: braking harder than
-0.55 g, or taking over 5 s, to get under the limit.
-
-The discount on a recovered reward. GIRL's ω makes the expert optimal at GIRL's γ (0.995); at Table I's
-0.99 the default run's comfort-dominated ω ≈ (0.018, 0, 0.982) is best served by rolling past the line
-without braking (return −1.81 against the expert's −1.88 from 60 km/h), and DDPG learns exactly that.
-`bench/ddpg_exploration.py --reward runs/default/girl.json` (`bench/ddpg_girl_reward.md`, 3 seeds): at
-γ = 0.99 no seed solves in 300 episodes (final policies 1/12), at γ = 0.995 all do (episodes 97, 117,
-167; 9/12, every failure from 70 km/h: that ω puts no weight on the limit, so nothing asks the policy to
-slow down to it). So `make train` trains DDPG at GIRL's γ; `[ddpg] gamma = 0.99` is Table I's.
+The candidates, their results and why: `bench/ddpg_exploration.md`. On GIRL's recovered reward DDPG
+needs GIRL's γ rather than Table I's (`bench/ddpg_girl_reward.md`), so `make train` trains at it.
 
 Hyperparameters: Table I's γ and learning rates; the rest is ours and documented field by field in
 `DDPGConfig`. Determinism: one env in this process, every episode reset with a seed derived from the
@@ -84,6 +50,7 @@ from torch import nn
 from tqdm import tqdm
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
+from agent.noise import NOISE_SIDES, GaussianPedalNoise
 from irl.policy_features import single_state_features
 from irl.reward import Reward, WeightedReward
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
@@ -100,12 +67,10 @@ EXPLORATION: dict[str, dict[str, float | int]] = {
 """Exploration presets: values of `noise_std`, `n_step` and `random_starts` where a config leaves None.
 
 `paper` is Algorithm 1 verbatim; `small_noise` starts the noise at 0.1; `small_noise_nstep` also uses
-5-step targets (the default, see the module docstring).
+5-step targets (the default; why: `bench/ddpg_exploration.md`).
 """
 
 EXPLORATION_DEFAULT = "small_noise_nstep"
-
-NOISE_SIDES = ("both", "throttle")
 
 
 @dataclass(frozen=True)
@@ -132,7 +97,7 @@ class DDPGConfig:
     exploration: str = EXPLORATION_DEFAULT
     """Exploration preset (`EXPLORATION`) that supplies the next three fields when they are None."""
     noise_std: float | None = None
-    """Initial standard deviation of the Gaussian pedal noise (Algorithm 1's var = 3, numpy's scale)."""
+    """σ₀ of the pedal noise, `agent.noise.GaussianPedalNoise` (Algorithm 1's var = 3, numpy's scale)."""
     n_step: int | None = None
     """Steps n of the critic's target: 1 is eq. 7; n > 1 is Σ_{k<n} γ^k r_k + γ^n Q′ (cut at the end)."""
     random_starts: float | None = None
@@ -141,8 +106,8 @@ class DDPGConfig:
     noise_decay: float = 0.999
     """Factor on the noise per step once learning has started (Algorithm 1)."""
     noise_side: str = "both"
-    """`both`: pedal = μ + ε (Algorithm 1); `throttle`: the noise never brakes harder than the actor,
-    pedal = max(μ + ε, min(μ, 0))."""
+    """`both` (Algorithm 1) or `throttle`, the noise never braking harder than the actor
+    (`GaussianPedalNoise.side`)."""
     start_speeds: tuple[float, float] = (30.0 / 3.6, 70.0 / 3.6)
     """Range (m/s) of a random start's speed (the paper evaluates at 30–70 km/h), capped to speeds that
     can stop before the line at `start_deceleration`."""
@@ -388,6 +353,39 @@ RESUMABLE_CHANGES = ("max_episodes", "checkpoint_every")
 """Config fields a resumed run may change (neither alters the episodes run so far)."""
 
 
+class TrainingState:
+    """What a checkpoint holds: networks and optimisers, memory, noise, the three generators, the log.
+
+    The generators are spawned from the config's seed: `noise_rng` for the pedal noise, `batch_rng` for
+    minibatches, `start_rng` for random starts; each stream is used for nothing else.
+    """
+
+    def __init__(self, config: DDPGConfig) -> None:
+        self.learner = Learner(config)
+        self.memory = ReplayMemory(config.memory_size)
+        self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3)]
+        self.noise_rng, self.batch_rng, self.start_rng = self.rngs
+        self.noise = GaussianPedalNoise(config.noise_std, config.noise_decay, config.noise_side)
+        self.log: list[dict[str, Any]] = []  # a row per episode run, `LOG_COLUMNS`
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "networks": self.learner.state_dict(),
+            "memory": self.memory.state_dict(),
+            "rngs": [rng.bit_generator.state for rng in self.rngs],
+            "noise": self.noise.state_dict(),
+            "log": self.log,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.learner.load_state_dict(state["networks"])
+        self.memory.load_state_dict(state["memory"])
+        for rng, rng_state in zip(self.rngs, state["rngs"], strict=True):
+            rng.bit_generator.state = rng_state
+        self.noise.load_state_dict(state["noise"])
+        self.log = list(state["log"])
+
+
 def train_ddpg(
     config: DDPGConfig,
     reward: Reward,
@@ -404,111 +402,117 @@ def train_ddpg(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    checkpoint_file, log_file = out / "ddpg.pt", out / "ddpg_log.csv"
-    learner = Learner(config)
-    memory = ReplayMemory(config.memory_size)
-    rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(3)]
-    noise_rng, batch_rng, start_rng = rngs
-    noise = float(config.noise_std)
-    log: list[dict[str, Any]] = []
-    if resume and checkpoint_file.exists():
-        state = _load_checkpoint(checkpoint_file, config, reward)
-        learner.load_state_dict(state["networks"])
-        memory.load_state_dict(state["memory"])
-        for rng, rng_state in zip(rngs, state["rngs"], strict=True):
-            rng.bit_generator.state = rng_state
-        noise, log = float(state["noise"]), list(state["log"])
+    run = TrainingState(config)
+    if resume and (out / "ddpg.pt").exists():
+        run.load_state_dict(_load_checkpoint(out / "ddpg.pt", config, reward))
     record = {"ddpg": config.as_dict(), "reward": reward.as_dict()}
     write_json(out / "config.json", record)
-    _write_log(log_file, log)
-
-    def checkpoint() -> None:
-        state = {
-            **record,
-            "networks": learner.state_dict(),
-            "memory": memory.state_dict(),
-            "rngs": [rng.bit_generator.state for rng in rngs],
-            "noise": noise,
-            "log": log,
-        }
-        atomic_write(checkpoint_file, lambda f: torch.save(state, f), binary=True)
-
+    _write_log(out / "ddpg_log.csv", run.log)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
     env = WeightedReward(StopSignEnv(config.scenario or DEFAULT_SCENARIO), reward, config.gamma)
-    base: StopSignEnv = env.unwrapped
-    layers = linear_layers(learner.actor)
-    writer = NStepWriter(memory, config.n_step, config.gamma)
-    gamma = config.gamma
-    action = np.zeros(1, dtype=np.float32)
-    streak = _streak([row["greedy_success"] for row in log])
-    env_steps = log[-1]["env_steps"] if log else 0
-    bar = tqdm(total=config.max_episodes, initial=len(log), desc="DDPG", unit="ep", disable=not progress)
     try:
-        while len(log) < config.max_episodes and not (
-            config.stop_at_streak and streak >= config.success_streak
-        ):
-            episode = len(log) + 1
-            started = time.perf_counter()
-            options = training_start(config, base.scenario, start_rng)
-            obs, info = env.reset(seed=_episode_seed(config.seed, episode, "train"), options=options)
-            start_state = info["state"]
-            phi = single_state_features(obs)
-            ret, discount, loss_sum, updates, steps = 0.0, 1.0, 0.0, 0, 0
-            while True:  # Algorithm 1: a ← N(μ(s), var), clipped; var decays once learning has started
-                mean = actor_forward(layers, phi)
-                pedal = mean + noise * float(noise_rng.standard_normal())
-                if config.noise_side == "throttle":
-                    pedal = max(pedal, min(mean, 0.0))
-                pedal = min(1.0, max(-1.0, pedal))
-                action[0] = pedal
-                obs, r, terminated, truncated, info = env.step(action)
-                next_phi = single_state_features(obs)
-                writer.add(phi, pedal, r, next_phi, terminated, truncated)
-                phi = next_phi
-                ret += discount * r
-                discount *= gamma
-                steps += 1
-                if memory.size >= config.learning_starts:
-                    loss_sum += learner.update(memory.sample(batch_rng, config.batch_size))
-                    updates += 1
-                    noise *= config.noise_decay
-                if terminated or truncated:
-                    break
-            env_steps += steps
-            row = {
-                "episode": episode,
-                "start_d_stop": float(start_state["d_stop"]),
-                "start_speed": float(start_state["v"]),
-                "steps": steps,
-                "env_steps": env_steps,
-                "return": ret,
-                "critic_loss": loss_sum / updates if updates else math.nan,
-                "noise": noise,
-                "outcome": info["outcome"],
-                "stop_distance": float(info["d_final"]),
-                **_greedy_episode(env, layers, config, episode),
-            }
-            row["seconds"] = time.perf_counter() - started
-            log.append(row)
-            _append_log(log_file, row)
-            streak = streak + 1 if row["greedy_success"] else 0
-            if episode % config.checkpoint_every == 0:
-                checkpoint()
-            bar.update(1)
-            bar.set_postfix(greedy=row["greedy_outcome"], d=f"{row['greedy_stop_distance']:.1f}",
-                            streak=streak, noise=f"{noise:.2g}")  # fmt: skip
-        checkpoint()
+        _run_episodes(run, env, config, out, record, progress)
     finally:
-        bar.close()
         env.close()
         torch.set_num_threads(threads)
-    table = pd.DataFrame(log, columns=list(LOG_COLUMNS))
+    table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
     solved = solved_episode(table["greedy_success"].tolist(), config.success_streak)
-    about = {**record, "episodes": len(log), "solved_episode": solved}
-    policy = DDPGPolicy.from_layers(linear_layers(learner.actor), about)
+    about = {**record, "episodes": len(run.log), "solved_episode": solved}
+    policy = DDPGPolicy.from_layers(linear_layers(run.learner.actor), about)
     policy.save(out / "ddpg_policy.pt")
     return DDPGResult(table, policy, solved)
+
+
+def _run_episodes(
+    run: TrainingState,
+    env: WeightedReward,
+    config: DDPGConfig,
+    out: Path,
+    record: dict[str, Any],
+    progress: bool,
+) -> None:
+    """Training episodes, each followed by a greedy one, until `max_episodes` or solved (if asked).
+
+    Appends each episode's row to `run.log` and `ddpg_log.csv`; checkpoints every `checkpoint_every`
+    episodes and at the end (`record`: the config and reward the checkpoint belongs to).
+    """
+    layers = linear_layers(run.learner.actor)
+    streak = _streak([row["greedy_success"] for row in run.log])
+    bar = tqdm(
+        total=config.max_episodes, initial=len(run.log), desc="DDPG", unit="ep", disable=not progress
+    )
+    try:
+        while len(run.log) < config.max_episodes and not (
+            config.stop_at_streak and streak >= config.success_streak
+        ):
+            episode = len(run.log) + 1
+            started = time.perf_counter()
+            row = _training_episode(run, env, layers, config, episode)
+            row.update(_greedy_episode(env, layers, config, episode))
+            row["seconds"] = time.perf_counter() - started
+            run.log.append(row)
+            _append_log(out / "ddpg_log.csv", row)
+            streak = streak + 1 if row["greedy_success"] else 0
+            if episode % config.checkpoint_every == 0:
+                _save_checkpoint(out / "ddpg.pt", record, run)
+            bar.update(1)
+            bar.set_postfix(greedy=row["greedy_outcome"], d=f"{row['greedy_stop_distance']:.1f}",
+                            streak=streak, noise=f"{run.noise.std:.2g}")  # fmt: skip
+        _save_checkpoint(out / "ddpg.pt", record, run)
+    finally:
+        bar.close()
+
+
+def _training_episode(
+    run: TrainingState, env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
+) -> dict[str, Any]:
+    """One noisy episode with an update after every step once learning has started; its log columns.
+
+    Algorithm 1: a ← clip(N(μ(s), σ), −1, 1); σ decays once per update (`GaussianPedalNoise`).
+    """
+    base: StopSignEnv = env.unwrapped
+    options = training_start(config, base.scenario, run.start_rng)
+    obs, info = env.reset(seed=_episode_seed(config.seed, episode, "train"), options=options)
+    start_state = info["state"]
+    writer = NStepWriter(run.memory, config.n_step, config.gamma)
+    phi = single_state_features(obs)
+    action = np.zeros(1, dtype=np.float32)
+    ret, discount, loss_sum, updates, steps = 0.0, 1.0, 0.0, 0, 0
+    while True:
+        pedal = run.noise.sample(actor_forward(layers, phi), run.noise_rng)
+        action[0] = pedal
+        obs, r, terminated, truncated, info = env.step(action)
+        next_phi = single_state_features(obs)
+        writer.add(phi, pedal, r, next_phi, terminated, truncated)
+        phi = next_phi
+        ret += discount * r
+        discount *= config.gamma
+        steps += 1
+        if run.memory.size >= config.learning_starts:
+            loss_sum += run.learner.update(run.memory.sample(run.batch_rng, config.batch_size))
+            updates += 1
+            run.noise.decay_step()
+        if terminated or truncated:
+            break
+    return {
+        "episode": episode,
+        "start_d_stop": float(start_state["d_stop"]),
+        "start_speed": float(start_state["v"]),
+        "steps": steps,
+        "env_steps": (run.log[-1]["env_steps"] if run.log else 0) + steps,
+        "return": ret,
+        "critic_loss": loss_sum / updates if updates else math.nan,
+        "noise": run.noise.std,
+        "outcome": info["outcome"],
+        "stop_distance": float(info["d_final"]),
+    }
+
+
+def _save_checkpoint(path: Path, record: dict[str, Any], run: TrainingState) -> None:
+    """`ddpg.pt`: the config and reward (`record`) and everything `TrainingState` holds."""
+    state = {**record, **run.state_dict()}
+    atomic_write(path, lambda f: torch.save(state, f), binary=True)
 
 
 def solved_episode(greedy_success: list[bool], streak: int) -> int | None:

@@ -7,7 +7,7 @@ batch 64, a 15,000-transition memory, learning once it is full, one update per s
 (SB3's `n_steps`), Gaussian pedal noise σ₀ = 0.1 decaying ×0.999 per step once learning has started.
 What SB3 needs help with, each a few lines below:
 
-- its noise classes cannot decay per step: `DecayingNoise`;
+- its noise classes cannot decay per step: `pedal_noise` wraps ours, `agent.noise.GaussianPedalNoise`;
 - it has one learning rate for actor and critic: `_update_learning_rate` sets Table I's two;
 - before `learning_starts` it acts uniformly at random: `_sample_action` makes it act as ours does,
   actor plus noise (the warm-up is the memory-filling phase of the paper's Algorithm 1);
@@ -43,6 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agent.actor import DDPGPolicy
 from agent.ddpg import DDPGConfig, linear_layers, solved_episode, train_ddpg
+from agent.noise import GaussianPedalNoise
 from irl.policy_features import single_state_features
 from irl.reward import Reward, WeightedReward
 from irl.reward_features import PAPER_WEIGHTS
@@ -67,22 +68,7 @@ def run_sb3(config: DDPGConfig, pool: RolloutPool) -> dict[str, Any]:
     """Train SB3's DDPG with `config`'s settings; its greedy policy is evaluated after every episode."""
     from stable_baselines3 import DDPG
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.noise import ActionNoise
     from stable_baselines3.common.utils import update_learning_rate
-
-    class DecayingNoise(ActionNoise):
-        """Gaussian noise of std σ₀, ×decay per step once learning has started (Algorithm 1)."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.rng = np.random.default_rng(config.seed)
-            self.std, self.calls = config.noise_std, 0
-
-        def __call__(self) -> np.ndarray:
-            self.calls += 1
-            if self.calls > config.learning_starts:
-                self.std *= config.noise_decay
-            return self.rng.normal(0.0, self.std, size=1)
 
     class TableOneDDPG(DDPG):
         def _update_learning_rate(self, optimizers: Any) -> None:
@@ -120,7 +106,7 @@ def run_sb3(config: DDPGConfig, pool: RolloutPool) -> dict[str, Any]:
         train_freq=1,
         gradient_steps=1,
         n_steps=config.n_step,
-        action_noise=DecayingNoise(),
+        action_noise=pedal_noise(config),
         policy_kwargs={"net_arch": list(config.hidden)},
         seed=config.seed,
         device="cpu",
@@ -137,6 +123,30 @@ def run_sb3(config: DDPGConfig, pool: RolloutPool) -> dict[str, Any]:
         solved_episode(callback.successes, config.success_streak),
         len(callback.successes),
     )
+
+
+def pedal_noise(config: DDPGConfig) -> Any:
+    """Our `GaussianPedalNoise` (σ₀, ×decay per step once learning has started) as SB3's `ActionNoise`.
+
+    SB3 adds the returned ε (1,) to the actor's pedal and clips to [-1, 1] itself: `side` "both" only.
+    SB3 calls it once per step from the first, so the decay starts after `learning_starts` calls.
+    """
+    from stable_baselines3.common.noise import ActionNoise
+
+    class PedalNoise(ActionNoise):
+        def __init__(self) -> None:
+            super().__init__()
+            self.noise = GaussianPedalNoise(config.noise_std, config.noise_decay)
+            self.rng = np.random.default_rng(config.seed)
+            self.calls = 0
+
+        def __call__(self) -> np.ndarray:
+            self.calls += 1
+            if self.calls > config.learning_starts:
+                self.noise.decay_step()
+            return np.array([self.noise.offset(self.rng)])
+
+    return PedalNoise()
 
 
 def _small_last_layers(model: Any) -> None:
