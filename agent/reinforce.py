@@ -64,19 +64,18 @@ class ReinforceConfig:
     initial_speeds: tuple[float, float] = (30.0 / 3.6, 70.0 / 3.6)
     """Range of the training starts (m/s). The paper trains at a fixed 60 km/h (the limit):
     (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's fixed
-    reward the policy then settles from 70 km/h in 6.8 s (> 5 s, a failure); with 30–70 km/h it
-    settles in 4.7 s and succeeds from every start (measured: tests/test_reinforce.py, slow)."""
+    reward the policy then settles too slowly from 70 km/h (a failure); with 30–70 km/h it succeeds
+    from every start (`bench/reinforce_notes.md`; tests/test_reinforce.py, slow)."""
     distinct_starts: int = 0
     """0: each episode's start is drawn uniformly from `initial_speeds`, with one baseline for the
     batch (the paper's estimator). k ≥ 1: k start speeds evenly spaced over `initial_speeds`, each
     run by an equal share (≥ 2) of the episodes and given its own baseline (`irl.girl.jacobian`'s
     groups). Most of the spread of the returns is the start's, and a baseline per start removes it
-    (`bench/girl_study.md`: 6.7× less noise at θ_E); `apprentice validate`'s round trip, which needs
-    a tight optimum, uses 5. Not the default: on the rewards here the sharper ascent finds what the
-    reward prefers over `sumo_net.success` (on the paper's fixed reward: from 70 km/h a 9.5 s
-    settle, a failure, for a better return, −83.4 against −84.9 at θ_E). A baseline from its own 10
-    episodes shrinks the estimate (× 0.75 on `tests/test_girl.py`'s LQR, × 0.95 at 50), which
-    Adam's scale-free steps do not feel."""
+    (the noise at θ_E: `bench/girl_study.md`); `apprentice validate`'s round trip, which needs a
+    tight optimum, uses 5. Not the default: on the rewards here the sharper ascent finds what the
+    reward prefers over `sumo_net.success` (on the paper's fixed reward a better return for a settle
+    from 70 km/h that fails). A baseline from its own few episodes shrinks the estimate, which Adam's
+    scale-free steps do not feel (both measured: `bench/reinforce_notes.md`)."""
     scenario: str | None = None
     """Training road (None: the shipped default)."""
     seed: int = 0
@@ -166,7 +165,12 @@ def train_reinforce(
     resume: bool = False,
     progress: bool = True,
 ) -> tuple[LinearGaussianPolicy, pd.DataFrame]:
-    """Improve the expert's policy on `reward`; writes config, log and checkpoints to `out_dir`."""
+    """Improve the expert's policy on `reward`; writes config, log and checkpoints to `out_dir`.
+
+    Files in `out_dir`: `config.json`, `reinforce_state.npz` (θ, Adam's state and the log, after every
+    iteration), `reinforce_log.csv` and `reinforce_policy.npz` at the end. `resume`: continue from the
+    state file if it exists, to the same result as a run never interrupted.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     state_file = out / "reinforce_state.npz"
@@ -174,10 +178,7 @@ def train_reinforce(
     adam = Adam(len(policy.theta), config.learning_rate)
     log: list[dict] = []
     if resume and state_file.exists():
-        with np.load(state_file, allow_pickle=False) as state:
-            policy = policy.with_theta(state["theta"])
-            adam.m, adam.v, adam.t = state["m"], state["v"], int(state["t"])
-            log = json.loads(str(state["log"]))
+        policy, log = _load_checkpoint(state_file, policy, adam)
     write_json(out / "config.json", {"reinforce": asdict(config), "reward": reward.as_dict()})
     bar = tqdm(
         total=config.max_iterations, initial=len(log), desc="REINFORCE", unit="it", disable=not progress
@@ -186,27 +187,7 @@ def train_reinforce(
         while len(log) < config.max_iterations and not (
             config.stop_when_converged and _converged(log, config)
         ):
-            iteration = len(log)
-            start = time.perf_counter()
-            cases = config.cases(iteration)
-            trajectories = pool.run(policy, cases)
-            groups = config.baseline_groups(cases)
-            gradient = policy_gradient(trajectories, policy, reward, config.gamma, groups)
-            feature_returns = np.mean(
-                [reward.feature_returns(t, config.gamma) for t in trajectories], axis=0
-            )
-            row = {
-                "iteration": iteration,
-                "mean_return": float(feature_returns @ reward.weights),
-                "gradient_norm": float(np.linalg.norm(gradient)),
-                "success_rate": float(np.mean([success(t).success for t in trajectories])),
-                **{
-                    f"return_{n}": float(x)
-                    for n, x in zip(("stop", "speed", "comfort"), feature_returns, strict=True)
-                },
-                "steps": int(sum(len(t) for t in trajectories)),
-                "seconds": time.perf_counter() - start,
-            }
+            row, gradient = _iteration(pool, policy, reward, config, len(log))
             policy = policy.with_theta(policy.theta + adam.step(gradient))
             log.append(row)
             _checkpoint(state_file, policy, adam, log)
@@ -219,21 +200,65 @@ def train_reinforce(
     bar.close()
     table = pd.DataFrame(log)
     write_csv(out / "reinforce_log.csv", table)
-    converged = _converged(log, config)
-    policy = LinearGaussianPolicy(
+    policy = _trained_policy(policy, log, config, reward)
+    policy.save(out / "reinforce_policy.npz")
+    return policy, table
+
+
+def _iteration(
+    pool: RolloutPool,
+    policy: LinearGaussianPolicy,
+    reward: Reward,
+    config: ReinforceConfig,
+    iteration: int,
+) -> tuple[dict, np.ndarray]:
+    """One iteration's episodes of `policy` and its gradient (d,); the iteration's log row."""
+    start = time.perf_counter()
+    cases = config.cases(iteration)
+    trajectories = pool.run(policy, cases)
+    groups = config.baseline_groups(cases)
+    gradient = policy_gradient(trajectories, policy, reward, config.gamma, groups)
+    feature_returns = np.mean([reward.feature_returns(t, config.gamma) for t in trajectories], axis=0)
+    row = {
+        "iteration": iteration,
+        "mean_return": float(feature_returns @ reward.weights),
+        "gradient_norm": float(np.linalg.norm(gradient)),
+        "success_rate": float(np.mean([success(t).success for t in trajectories])),
+        **{
+            f"return_{n}": float(x)
+            for n, x in zip(("stop", "speed", "comfort"), feature_returns, strict=True)
+        },
+        "steps": int(sum(len(t) for t in trajectories)),
+        "seconds": time.perf_counter() - start,
+    }
+    return row, gradient
+
+
+def _trained_policy(
+    policy: LinearGaussianPolicy, log: list[dict], config: ReinforceConfig, reward: Reward
+) -> LinearGaussianPolicy:
+    """The final policy with how it was trained in its `info` (`reinforce_policy.npz`)."""
+    return LinearGaussianPolicy(
         policy.theta,
         policy.sigma,
         policy.features,
         info={
             "algorithm": "REINFORCE",
             "iterations": len(log),
-            "converged": converged,
+            "converged": _converged(log, config),
             "config": asdict(config),
             "reward": reward.as_dict(),
         },
     )
-    policy.save(out / "reinforce_policy.npz")
-    return policy, table
+
+
+def _load_checkpoint(
+    path: Path, policy: LinearGaussianPolicy, adam: Adam
+) -> tuple[LinearGaussianPolicy, list[dict]]:
+    """`policy` at the checkpoint's θ, and its log; Adam's state is restored in place."""
+    with np.load(path, allow_pickle=False) as state:
+        adam.m, adam.v, adam.t = state["m"], state["v"], int(state["t"])
+        return policy.with_theta(state["theta"]), json.loads(str(state["log"]))
 
 
 def _checkpoint(path: Path, policy: LinearGaussianPolicy, adam: Adam, log: list[dict]) -> None:

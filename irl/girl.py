@@ -28,11 +28,11 @@ episodes that share an initial state (e.g. the same start speed) may get their o
 each computed from its group as above, and the estimate stays unbiased,
       J = 1/N Σ_g Σ_{n∈g} Σ_κ credit_{n,κ} ⊙ (gain_{n,κ} − b^g_κ).
 On our task most of a return's spread between episodes is the start speed's (a 70 km/h start is a
-longer, costlier drive than a 30 km/h one), which one baseline for all cannot remove: with 9 start
-speeds, 50 episodes each, the per-speed baselines cut the noise of REINFORCE's gradient at θ_E 6.7×
-(the accuracy of 45× the episodes; `bench/girl_study.md`). A baseline estimated from its own batch
-holds each episode's own return, which shrinks the estimate by about 2.5/n for a group of n (on the
-LQR of `tests/test_girl.py`: × 0.75 at n = 10, × 0.95 at 50, × 1.00 at 1000): keep groups large.
+longer, costlier drive than a 30 km/h one), which one baseline for all cannot remove (how much noise
+the per-speed baselines take out of REINFORCE's gradient at θ_E: `bench/girl_study.md`). A baseline
+estimated from its own batch holds each episode's own return, which shrinks the estimate the more the
+smaller the group (measured on the LQR of `tests/test_girl.py`: `bench/reinforce_notes.md`): keep
+groups large.
 
 Episodes of different lengths are padded to a common T and marked by a mask. A padded step is
 treated as a step in an absorbing state with zero score and zero reward: its entries are replaced by
