@@ -77,8 +77,8 @@ def reward_round_trip(
 
     REINFORCE runs all `iterations` with a baseline per start speed: GIRL assumes a stationary
     expert, and both the convergence rule (which stops at the first plateau) and one baseline for
-    all starts (far more gradient noise, `bench/girl_study.md`) leave the policy far from it. The samples come from the
-    same start speeds, and GIRL gets a baseline per start speed too."""
+    all starts (far more gradient noise, `bench/girl_study.md`) leave the policy far from it. The
+    samples come from the same start speeds, and GIRL gets a baseline per start speed too."""
     demos, _ = make_demos(pool, "normal", 150, seed)
     expert = fit_expert(demos, "good").policy
     records = []
