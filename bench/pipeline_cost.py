@@ -84,8 +84,9 @@ def convergence(trained: Path, seed: int, folder: Path) -> dict[str, Any]:
 
 
 def girl_timing(demos: DemoSet) -> dict[str, Any]:
-    """Seconds of the MLE expert fit and of GIRL (no bootstrap, G(PO)MDP) on a demo set and on ten
-    copies of it (the same gradients tiled: GIRL's cost grows with the steps, not with their content)."""
+    """Seconds of the MLE expert fit and of GIRL (G(PO)MDP) on a demo set and on ten copies of it (the
+    same gradients tiled: GIRL's cost grows with the steps, not with their content), and of GIRL with
+    100 bootstrap resamples on the set."""
     start = time.perf_counter()
     policy = fit_expert(demos, "good").policy
     fit_s = time.perf_counter() - start
@@ -97,6 +98,9 @@ def girl_timing(demos: DemoSet) -> dict[str, Any]:
         recover(arrays[0], arrays[1], GIRL_GAMMA, mask=arrays[2])
         seconds = time.perf_counter() - start
         timing[f"girl_{scale}x"] = {"steps": int(arrays[2].sum()), "seconds": seconds}
+    start = time.perf_counter()
+    recover(inputs.scores, inputs.features, GIRL_GAMMA, mask=inputs.mask, n_bootstrap=100, seed=0)
+    timing["girl_bootstrap_100_s"] = time.perf_counter() - start
     return timing
 
 

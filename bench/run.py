@@ -82,6 +82,11 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
             f"{girl['girl_10x']['seconds']:.3f}",
             "",
         ),
+        (
+            "GIRL with 100 bootstrap resamples, default demos (s)",
+            f"{girl['girl_bootstrap_100_s']:.2f}",
+            "< 10",
+        ),
     ]
 
 

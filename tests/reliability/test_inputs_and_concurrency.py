@@ -18,7 +18,7 @@ from irl.demos.dataset import DemoSet, append, sidecar_path
 from irl.demos.generate import DemoSpec, generate_demos
 from sumo_net.errors import InputError
 from sumo_net.files import locked
-from tests.conftest import ROOT, run_apprentice
+from tests.helpers import ROOT, run_apprentice
 
 BAD_CONFIGS = {
     "text_for_an_integer": ("demos", 'episodes = "many"'),

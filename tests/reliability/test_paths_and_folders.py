@@ -15,7 +15,7 @@ import pytest
 from apprentice.evaluation.batch import load_batch
 from sumo_net.errors import InputError
 from sumo_net.files import remove_partials, write_folder
-from tests.conftest import ROOT
+from tests.helpers import ROOT
 
 ESCAPING_IDS = ["x/../../../escaped", "../up", ".hidden", "a b", "-flag", ""]
 

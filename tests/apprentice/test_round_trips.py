@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from apprentice.round_trips import within_style_scale
-from tests.conftest import run_apprentice
+from tests.helpers import run_apprentice
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from sumo_net import DEFAULT_SCENARIO, ENV_ID, StopSignEnv, success
 from sumo_net.env import DISTANCE_CAP, SimulationInUseError
 from sumo_net.scenario import EGO_ID
-from tests.conftest import StopController, drive
+from tests.helpers import StopController, drive
 
 KMH = 1 / 3.6
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sumo_net import Case, Dynamics, RolloutPool, success
-from tests.conftest import StopController
+from tests.helpers import StopController
 
 KMH = 1 / 3.6
 

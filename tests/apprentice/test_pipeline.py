@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from tests.conftest import run_apprentice
+from tests.helpers import run_apprentice
 
 TINY = """
 [run]

@@ -4,8 +4,6 @@ bootstrap and input validation."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -296,18 +294,6 @@ def test_bootstrap_intervals_contain_estimate_and_are_reproducible() -> None:
     np.testing.assert_array_equal(first.intervals, again.intervals)
     assert not np.array_equal(first.intervals, other.intervals)
     np.testing.assert_array_equal(first.weights, other.weights)
-
-
-def test_recover_is_fast_on_a_realistic_batch() -> None:
-    rng = np.random.default_rng(12)
-    scores = rng.normal(size=(150, 300, 9))
-    features = rng.normal(size=(150, 300, 3))
-    start = time.perf_counter()
-    recover(scores, features, 0.99)
-    assert time.perf_counter() - start < 1.0
-    start = time.perf_counter()
-    recover(scores, features, 0.99, n_bootstrap=100, seed=0)
-    assert time.perf_counter() - start < 10.0
 
 
 def _valid_inputs() -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""irl.expert_fit and irl.policy: Gaussian and censored (Tobit) MLE of a ~ N(θᵀφ, σ²); the score."""
+"""irl.expert_fit's likelihood: Gaussian and censored (Tobit) MLE of a ~ N(θᵀφ, σ²)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import pytest
 from scipy.stats import norm
 
 from irl.expert_fit import fit_linear_gaussian
-from irl.policy import gaussian_score
 
 N_SAMPLES = 20_000
 THETA = np.array([0.2, -0.5, 0.05, 3.0, 0.1])
@@ -137,23 +136,6 @@ def test_rank_deficient_features_give_minimum_norm_theta(clip: tuple[float, floa
     assert fit.log_likelihood == pytest.approx(full.log_likelihood, rel=1e-10)
 
 
-def test_score_matches_finite_difference_of_log_density() -> None:
-    phi, actions = policy_data(6)
-    phi, actions = phi[:50], actions[:50]
-    theta = THETA + 0.1
-    sigma = 0.9
-    score = gaussian_score(phi, actions, theta, sigma)
-    assert score.shape == phi.shape
-    step = 1e-6
-    for k in range(theta.size):
-        shift = np.eye(theta.size)[k] * step
-        difference = (
-            norm.logpdf(actions, phi @ (theta + shift), sigma)
-            - norm.logpdf(actions, phi @ (theta - shift), sigma)
-        ) / (2.0 * step)
-        np.testing.assert_allclose(score[:, k], difference, rtol=1e-6, atol=1e-6)
-
-
 @pytest.mark.parametrize(
     ("phi", "actions", "clip"),
     [
@@ -171,8 +153,3 @@ def test_invalid_inputs_raise(
 ) -> None:
     with pytest.raises(ValueError):
         fit_linear_gaussian(phi, actions, clip=clip)
-
-
-def test_score_rejects_nonpositive_sigma() -> None:
-    with pytest.raises(ValueError):
-        gaussian_score(np.ones((2, 1)), np.ones(2), np.ones(1), 0.0)

@@ -11,7 +11,6 @@ import sys
 import termios
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,8 +22,8 @@ from irl.demos.keyboard import Command, KeyboardPedal, check_appendable, split_k
 from sumo_net.env import DEFAULT_SCENARIO, STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 DRIVE = ("-m", "apprentice.cli.main", "drive")
 TIMEOUT = 20.0
 """Seconds any one expected event may take (generous: a loaded machine must not make the tests flaky)."""

@@ -11,7 +11,7 @@ from irl.expert_fit import fit_expert
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool, success
-from tests.test_demos import make_set
+from tests.helpers import make_set
 
 PAPER_REWARD = Reward(np.array(PAPER_WEIGHTS), "paper")
 """The paper's ω with its features: RL is tested on this fixed reward."""

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sumo_net import DEFAULT_SCENARIO, Scenario, ScenarioError, StopSignEnv
-from tests.conftest import run_apprentice
+from tests.helpers import run_apprentice
 
 KMH = 1 / 3.6
 

@@ -7,8 +7,7 @@ from irl.expert_fit import fit_expert, stop_check
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import NAMES, features_from_observations, single_state_features
 from sumo_net import RolloutPool
-from tests.conftest import run_apprentice
-from tests.test_demos import make_set
+from tests.helpers import make_set, run_apprentice
 
 
 @pytest.fixture(scope="module")

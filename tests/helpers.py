@@ -1,0 +1,74 @@
+"""Helpers the tests share: a scripted stopping driver, the CLI in a subprocess, an episode on a live
+env, and a small SUMO demonstration set. Fixtures live in `conftest.py`."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
+from irl.demos.sumo_drivers import generate, plan_episodes
+from sumo_net import DEFAULT_SCENARIO, Dynamics, RolloutPool, Scenario, StopSignEnv
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class StopController:
+    """Hold just below the limit, then the constant deceleration `decel` that stops `margin` m early.
+
+    Stateless, so it can run on any worker: the target speed is min(v_lim, √(2·decel·(d − margin))),
+    the acceleration demand a feedback on it plus the constant deceleration as feed-forward once on
+    the braking curve, and the pedal comes from the vehicle's inverse dynamics.
+    """
+
+    def __init__(self, dynamics: Dynamics, margin: float = 2.0, decel: float = 2.5) -> None:
+        self.dynamics = dynamics
+        self.margin = margin
+        self.decel = decel
+
+    def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
+        v, _, d_stop, v_lim = (float(x) for x in obs[:4])
+        gap = max(d_stop - self.margin, 0.0)
+        v_curve = (2.0 * self.decel * gap) ** 0.5
+        on_curve = v_curve < v_lim
+        target = min(v_lim - 0.5, v_curve)
+        demand = 2.0 * (target - v) - (self.decel if on_curve else 0.0)
+        demand = max(-4.0, min(3.0, demand))
+        return float(self.dynamics.pedal(demand, v))
+
+
+def run_apprentice(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run the `apprentice` CLI in a subprocess, as a user would."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run(
+        [sys.executable, "-m", "apprentice.cli", *map(str, args)],
+        capture_output=True, text=True, cwd=cwd, env=env, check=False,
+    )  # fmt: skip
+
+
+def make_set(pool: RolloutPool, style: str, episodes: int, bad: int, seed: int = 0) -> DemoSet:
+    """`episodes` SUMO demonstrations of `style` on the shipped road, `bad` of them bad."""
+    plan = plan_episodes(str(DEFAULT_SCENARIO), style, episodes, bad, (25.0, 70.0), seed)
+    trajectories = generate(plan, pool, progress=None)
+    infos = [
+        EpisodeInfo("sumo", e.style, "bad" if e.bad_kind else "good", e.bad_kind, e.case.seed)
+        for e in plan
+    ]
+    meta = demo_meta(Scenario.load(DEFAULT_SCENARIO), pool.step_length, ["test"])
+    return DemoSet.from_trajectories(trajectories, infos, meta)
+
+
+def drive(env: StopSignEnv, policy, seed: int = 0, **options):
+    """Run one episode on `env` directly; return (list of info['state'] dicts, last info)."""
+    obs, info = env.reset(seed=seed, options=options)
+    states = [info["state"]]
+    rng = np.random.default_rng(seed)
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.array([policy(obs, rng)]))
+        states.append(info["state"])
+        if terminated or truncated:
+            return states, info
