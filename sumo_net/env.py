@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+import weakref
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
@@ -214,6 +215,10 @@ class StopSignEnv(gym.Env):
         """An additional file with vType DRIVER_VTYPE: the ego's vehicle with these driver attributes."""
         if self._driver_folder is None:
             self._driver_folder = Path(tempfile.mkdtemp(prefix="sumo-driver-"))
+            # removed by close(), or at interpreter exit for an env never closed
+            self._remove_driver_folder = weakref.finalize(
+                self, shutil.rmtree, self._driver_folder, ignore_errors=True
+            )
         root = ET.Element("additional")
         vtype = ET.SubElement(root, "vType", id=DRIVER_VTYPE)
         for key, value in attributes.items():
@@ -233,7 +238,7 @@ class StopSignEnv(gym.Env):
             libsumo.close()
             self._closed = True
             if self._driver_folder is not None:
-                shutil.rmtree(self._driver_folder, ignore_errors=True)
+                self._remove_driver_folder()
             if _live_env is self:
                 _live_env = None
 

@@ -47,6 +47,11 @@ class ScenarioError(InputError):
         self.path = Path(path)
         self.problem = problem
 
+    def __reduce__(self) -> tuple:
+        """Pickle by the constructor's arguments (path, problem), which the default (the message alone)
+        cannot rebuild: a worker process sends its exception back to the parent by pickle."""
+        return (type(self), (self.path, self.problem), self.__dict__)
+
 
 @dataclass(frozen=True)
 class LimitSegment:
