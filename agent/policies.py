@@ -4,12 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from sumo_net.errors import InputError
 from sumo_net.rollout import Policy
 
 
 def load_policy(path: str | Path) -> Policy:
-    """The deterministic policy stored at `path` (the mean action of a Gaussian one)."""
+    """The deterministic policy stored at `path` (the mean action of a Gaussian one).
+
+    Parameters that are not finite numbers are refused (`InputError`): such a policy would drive
+    with NaN pedals.
+    """
     path = Path(path)
     if path.suffix == ".npz":
         from irl.policy import LinearGaussianPolicy
@@ -18,5 +24,8 @@ def load_policy(path: str | Path) -> Policy:
     if path.suffix == ".pt":
         from agent.actor import DDPGPolicy
 
-        return DDPGPolicy.load(path)
+        policy = DDPGPolicy.load(path)
+        if not all(np.isfinite(array).all() for array in (*policy.weights, *policy.biases)):
+            raise InputError(f"{path}: the DDPG policy's weights are not all finite numbers")
+        return policy
     raise InputError(f"{path}: unknown policy file type (expected .npz or .pt)")

@@ -72,6 +72,8 @@ class LinearGaussianPolicy:
 
     @staticmethod
     def load(path: str | Path) -> LinearGaussianPolicy:
+        """Read a `save`d policy; a missing or unusable file (θ not finite, σ not > 0) raises
+        `InputError` naming it."""
         path = Path(path)
         if not path.is_file():
             raise InputError(f"{path}: no such policy file")
@@ -81,7 +83,7 @@ class LinearGaussianPolicy:
                     raise InputError(
                         f"{path}: policy features {tuple(data['feature_names'])} differ from ours"
                     )
-                return LinearGaussianPolicy(
+                policy = LinearGaussianPolicy(
                     theta=data["theta"],
                     sigma=float(data["sigma"]),
                     features=PolicyFeatureConfig.from_dict(json.loads(str(data["features"]))),
@@ -91,3 +93,9 @@ class LinearGaussianPolicy:
             raise
         except (OSError, KeyError, ValueError) as error:
             raise InputError(f"{path}: not a linear policy file ({error})") from None
+        bad = [name for name, w in zip(NAMES, policy.theta, strict=True) if not np.isfinite(w)]
+        if bad:
+            raise InputError(f"{path}: θ is not finite for feature(s) {', '.join(bad)}")
+        if not (np.isfinite(policy.sigma) and policy.sigma > 0):
+            raise InputError(f"{path}: σ = {policy.sigma} must be a positive number")
+        return policy

@@ -121,9 +121,9 @@ class Dynamics:
         return self._roll_force + self._drag_factor * v * v
 
     def acceleration(self, pedal: Value, v: Value) -> Value:
-        """Acceleration (m/s²) for a pedal in [-1, 1] (clipped) at speed `v` (m/s)."""
+        """Acceleration (m/s²) for a pedal in [-1, 1] (clipped) at speed `v` (m/s); NaN if it is NaN."""
         mn, mx = _ops(pedal, v)
-        pedal = mx(-1.0, mn(1.0, pedal))
+        pedal = mx(mn(pedal, 1.0), -1.0)  # the pedal first: the builtins keep a NaN only in front
         force = (
             mx(pedal, 0.0) * self.drive_force(v)
             + mn(pedal, 0.0) * self._brake_force
@@ -135,12 +135,12 @@ class Dynamics:
         """The pedal in [-1, 1] that gives `acceleration` (m/s²) at speed `v` (m/s), clipped.
 
         Inverse of `acceleration` wherever the result is not saturated: a demand beyond the drive or
-        brake limit maps to ±1.
+        brake limit maps to ±1, a NaN one to NaN.
         """
         mn, mx = _ops(acceleration, v)
         force = self.params.mass * acceleration + self.resistance(v)
         pedal = mx(force, 0.0) / mx(self.drive_force(v), 1e-9) + mn(force, 0.0) / self._brake_force
-        return mx(-1.0, mn(1.0, pedal))
+        return mx(mn(pedal, 1.0), -1.0)
 
     def max_braking(self, v: float) -> float:
         """Deceleration (m/s², positive) of a full brake at speed `v` (m/s)."""

@@ -9,7 +9,8 @@ Observation (float32, in this order; `OBS_FIELDS`):
     v (m/s), a (m/s², applied in the previous step), d_stop (m, front bumper to stop line),
     v_lim (m/s, legal limit here), v_lim_next (m/s, the next different limit ahead, or v_lim),
     d_lim_next (m, to that change, or 1000).
-Action: Box(-1, 1, (1,)), the pedal: > 0 throttle, < 0 brake (`sumo_net.dynamics`).
+Action: Box(-1, 1, (1,)), the pedal: > 0 throttle, < 0 brake (`sumo_net.dynamics`); beyond ±1 it is
+clipped, and an action of another shape or a non-finite pedal is refused (`InputError`).
 SUMO can also drive (demonstrations): `reset(options={"driver": {vType attributes}})` hands the ego
 to SUMO's own driver model with those parameters; `step` then ignores its action and reports in
 `info["pedal"]` the pedal that reproduces SUMO's applied acceleration (inverse dynamics, clipped).
@@ -35,6 +36,7 @@ import libsumo
 import numpy as np
 
 from sumo_net.dynamics import Dynamics
+from sumo_net.errors import InputError
 from sumo_net.scenario import EGO_ID, Scenario
 
 DEFAULT_SCENARIO = Path(__file__).parent / "scenarios" / "default"
@@ -85,8 +87,9 @@ class StopSignEnv(gym.Env):
     """One car on a stop-sign road in SUMO; see the module docstring for spaces and episode ends.
 
     `reset(seed=..., options={"initial_speed": m/s, "scenario": path, "start_position": m})`: the
-    scenario stays for later resets until another is given; `start_position` (m along the route,
-    default the route's departure) starts the ego elsewhere on the road. SUMO is reset with
+    initial speed lies in [REST_SPEED, the observation's bound on v]; the scenario stays for later
+    resets until another is given; `start_position` (m along the route, default the route's
+    departure) starts the ego elsewhere on the road. SUMO is reset with
     `simulation.load` and gets `--seed` drawn from this env's generator, so the same seed gives the
     same episode.
     """
@@ -143,8 +146,9 @@ class StopSignEnv(gym.Env):
             self.scenario = self._scenario(options["scenario"])
             self.dynamics = Dynamics(self.scenario.vehicle)
         v0 = float(options.get("initial_speed", DEFAULT_INITIAL_SPEED))
-        if not (math.isfinite(v0) and v0 >= REST_SPEED):
-            raise ValueError(f"initial_speed must be at least {REST_SPEED} m/s, got {v0}")
+        v_max = float(self.observation_space.high[0])
+        if not REST_SPEED <= v0 <= v_max:  # NaN fails too
+            raise InputError(f"initial_speed must be between {REST_SPEED} and {v_max:g} m/s, got {v0}")
         sumo_seed = int(self.np_random.integers(0, 2**31 - 1))
         args = sumo_args(self.scenario.sumocfg, sumo_seed, self.step_length)
         driver = options.get("driver")
@@ -178,7 +182,7 @@ class StopSignEnv(gym.Env):
         vehicle = libsumo.vehicle
         v_before = self._state[1]
         if not self._sumo_drives:
-            pedal = float(action[0])
+            pedal = _pedal(action)
             pedal = -1.0 if pedal < -1.0 else (1.0 if pedal > 1.0 else pedal)
             acceleration = self.dynamics.acceleration(pedal, v_before)
             vehicle.setAcceleration(EGO_ID, acceleration, self.step_length)
@@ -274,6 +278,18 @@ class StopSignEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         return np.array(self._state[1:], dtype=np.float32)
+
+
+def _pedal(action: Any) -> float:
+    """The pedal of an action: shape (1,) or a scalar, and finite (`min`/`max` would turn NaN into a
+    full pedal)."""
+    shape = action.shape if isinstance(action, np.ndarray) else np.shape(action)
+    if shape != (1,) and shape != ():
+        raise InputError(f"action {action!r}: expected one pedal value (shape (1,)), got shape {shape}")
+    pedal = float(action[0] if shape else action)
+    if not math.isfinite(pedal):
+        raise InputError(f"action {action!r}: the pedal must be a finite number, got {pedal}")
+    return pedal
 
 
 def format_status(state: dict[str, float], pedal: float | None = None) -> str:
