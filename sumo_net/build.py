@@ -46,6 +46,9 @@ POSITION_TOLERANCE = 0.01
 CROSS_ROAD_LENGTH = 50.0
 """Length (m) of each arm of the crossing road at the stop junction."""
 
+BUILD_MARKER = ".apprentice-scenario"
+"""Written by `build_scenario` into every folder it makes: `force` replaces only a folder holding it."""
+
 
 @dataclass(frozen=True)
 class RoadLayout:
@@ -64,11 +67,17 @@ class RoadLayout:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
 
     def __post_init__(self) -> None:
-        if not (self.approach > 0 and self.after > 0):
-            raise InputError("--approach and --after must be positive distances (m)")
+        lengths = {"--approach": self.approach, "--after": self.after}
+        for flag, value in lengths.items():
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"{flag} {value:g}: must be a positive, finite distance (m)")
+        if not (math.isfinite(self.cross_limit) and self.cross_limit > 0):
+            raise InputError(f"--cross-limit {self.cross_limit * 3.6:g}: must be a positive speed")
         if not self.limits or self.limits[0][0] != 0.0:
             raise InputError("the first --limit must start at position 0")
         positions = [p for p, _ in self.limits]
+        if not all(math.isfinite(p) for p in positions):
+            raise InputError("--limit positions must be finite numbers (m)")
         if any(b <= a for a, b in itertools.pairwise(positions)):
             raise InputError("--limit positions must increase")
         if any(p >= self.approach + self.after for p in positions):
@@ -253,14 +262,39 @@ def _measured(scenario: Scenario, layout: RoadLayout) -> dict[str, float]:
     return measured
 
 
-def build_scenario(out: str | Path, layout: RoadLayout, force: bool = False) -> Scenario:
-    """Write a scenario folder for `layout` to `out` (atomically: built aside, then renamed)."""
-    out = Path(out)
-    if out.exists() and any(out.iterdir()) and not force:
+def _check_replaceable(out: Path, force: bool) -> None:
+    """Fail, deleting nothing, unless `out` is absent, an empty folder, or (with `force`) a folder
+    `build_scenario` made (it holds `BUILD_MARKER`) that is not the current folder or one above it."""
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise ScenarioError(out, "exists and is not a folder: give a new or a built scenario folder")
+    if not out.exists() or not any(out.iterdir()):
+        return
+    if not force:
         raise ScenarioError(out, "already exists and is not empty (use --force to replace it)")
+    if not (out / BUILD_MARKER).is_file():
+        raise ScenarioError(
+            out,
+            f"not a folder that `apprentice scenario build` made (no {BUILD_MARKER}): --force replaces "
+            "only those; nothing was deleted",
+        )
+    if out.resolve() in (Path.cwd(), *Path.cwd().parents):
+        raise ScenarioError(out, "holds the current folder: --force will not delete it; build elsewhere")
+
+
+def build_scenario(out: str | Path, layout: RoadLayout, force: bool = False) -> Scenario:
+    """Write a scenario folder for `layout` to `out` (atomically: built aside, then renamed).
+
+    An existing `out` is replaced only with `force`, and only if it is a folder this function made
+    (`_check_replaceable`): a mistyped path must not delete a person's files.
+    """
+    out = Path(out)
+    _check_replaceable(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
+        (work / BUILD_MARKER).write_text(
+            "Written by `apprentice scenario build`, whose --force may delete and rebuild this folder.\n"
+        )
         x = dict(_breakpoints(layout))
         length = layout.approach + layout.after
         _write_config(work, math.ceil(length / CRAWL_SPEED + 30.0))

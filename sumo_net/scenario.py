@@ -213,6 +213,35 @@ def _number(path: Path, owner: str, key: str, text: str) -> float:
     return value
 
 
+def _check_net(path: Path, root: ET.Element) -> None:
+    """Fail, naming the lane or connection, on what sumolib would crash on or accept silently: a lane
+    speed (m/s) or length (m) that is not a positive number, a connection to an edge not in the net."""
+    edges = {edge.get("id") for edge in root.iter("edge")}
+    for lane in root.iter("lane"):
+        for key in ("speed", "length"):
+            _number(path, f"lane {lane.get('id')!r}", key, lane.get(key, ""))
+    for connection in root.iter("connection"):
+        for end in ("from", "to"):
+            if connection.get(end) not in edges:
+                raise ScenarioError(
+                    path,
+                    f"connection {connection.get('from')!r} → {connection.get('to')!r} uses edge "
+                    f"{connection.get(end)!r}, not in this net",
+                )
+
+
+def _read_net(path: Path, root: ET.Element) -> sumolib.net.Net:
+    """The net at `path` (with junction interiors), after `_check_net` on its XML `root`; what sumolib
+    still refuses, in one line."""
+    _check_net(path, root)
+    try:
+        return sumolib.net.readNet(str(path), withInternal=True)
+    except (KeyError, ValueError, AttributeError, IndexError, TypeError) as error:
+        raise ScenarioError(
+            path, f"sumolib cannot read the net ({type(error).__name__}: {error})"
+        ) from None
+
+
 def _vehicle_params(path: Path, vtype: ET.Element) -> VehicleParams:
     """VehicleParams from the ego's vType: attributes `mass`/`maxSpeed` and `<param>` entries."""
     owner = f"vType {vtype.get('id')!r}"
@@ -282,17 +311,18 @@ def _walk_route(net_path: Path, net: sumolib.net.Net, edges: list[str]):
     lanes: list[tuple[str, float, float]] = []
     stop: StopLine | None = None
     position = 0.0
-    for i, edge_id in enumerate(edges):
+    for edge_id in edges:
         if not net.hasEdge(edge_id):
             raise ScenarioError(net_path, f"the ego's route uses edge {edge_id!r}, not in this net")
+    for i, edge_id in enumerate(edges):
         edge = net.getEdge(edge_id)
         speed = edge.getLane(0).getSpeed()
         start = position
         position += edge.getLength()
         lanes.append((edge.getLane(0).getID(), start, edge.getLength()))
         if i + 1 < len(edges):
-            nxt = net.getEdge(edges[i + 1]) if net.hasEdge(edges[i + 1]) else None
-            links = edge.getOutgoing().get(nxt, []) if nxt is not None else []
+            nxt = net.getEdge(edges[i + 1])
+            links = edge.getOutgoing().get(nxt, [])
             if not links:
                 raise ScenarioError(
                     net_path, f"the ego's route is broken: no connection {edge_id} → {edges[i + 1]}"
@@ -343,11 +373,11 @@ def _load(path: Path) -> Scenario:
         raise ScenarioError(sumocfg, "no <input><route-files> in the config")
     net_file = folder / net_name
     route_files = tuple(folder / name.strip() for name in route_names.split(",") if name.strip())
-    _parse_xml(net_file)  # a clear message for a missing or malformed net, before sumolib's own
+    net_root = _parse_xml(net_file)  # a missing or malformed net, before the staleness check
     _check_fresh(folder, net_file)
     route_path, vtype, edges, vtypes = _read_routes(route_files)
     vehicle = _vehicle_params(route_path, vtype)
-    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    net = _read_net(net_file, net_root)
     limits, stop, route_length, lanes = _walk_route(net_file, net, edges)
     end = _config_value(config, "time", "end")
     if end is None:
