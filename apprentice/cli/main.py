@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -196,21 +198,32 @@ def build_parser() -> Parser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of `apprentice`; returns the exit code."""
-    parser = build_parser()
+    """Entry point of `apprentice`; returns the exit code.
+
+    When the reader of the output goes away (`apprentice … | head`), the command stops quietly with
+    the code of a process ended by SIGPIPE (141), as command-line tools do.
+    """
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exit_:  # --help, or a usage error already printed as one line
-        return int(exit_.code or 0)
-    try:
-        code = args.run(args)
-    except InputError as error:
-        print(f"apprentice: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("apprentice: interrupted", file=sys.stderr)
-        return 130
-    return int(code or 0)
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exit_:  # --help, or a usage error already printed as one line
+            code = int(exit_.code or 0)
+        else:
+            try:
+                code = int(args.run(args) or 0)
+            except InputError as error:
+                print(f"apprentice: {error}", file=sys.stderr)
+                code = EXIT_BAD_INPUT
+            except KeyboardInterrupt:
+                print("apprentice: interrupted", file=sys.stderr)
+                code = 130
+        sys.stdout.flush()  # here, so that a reader gone is caught below rather than at exit
+    except BrokenPipeError:
+        # Python's documented recipe: stdout to devnull, so that the flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 128 + signal.SIGPIPE
+    return code
 
 
 if __name__ == "__main__":
