@@ -10,10 +10,11 @@ learning has started (the paper's "online updates", one trajectory per episode):
     actor (eq. 8):   ∇θ J ≈ 1/N Σ_i ∇_a Q(s_i, a)|_{a = μ(s_i)} ∇θ μ(s_i)      (ascent on Q(s, μ(s)))
     targets:         θ′ ← (1 − τ) θ′ + τ θ
 
-Eq. 7 as printed bootstraps from Q′(s_{t+1}, a_t), a typo for Q′(s_{t+1}, μ′(s_{t+1})) (DESIGN.md). With
-n = 1 the target is the paper's. The reward comes from `irl.reward.WeightedReward`: its terminal reward
-holds the absorbing tail γ/(1 − γ) ωᵀϕ_abs (DESIGN.md), so the bootstrap is zeroed at `terminated` (at
-rest, or past the line) and kept at `truncated` (the time limit).
+Eq. 7 as printed bootstraps from Q′(s_{t+1}, a_t), a typo for Q′(s_{t+1}, μ′(s_{t+1}))
+(docs/design.md). With n = 1 the target is the paper's. The reward comes from
+`irl.reward.WeightedReward`: its terminal reward holds the absorbing tail γ/(1 − γ) ωᵀϕ_abs
+(docs/design.md), so the bootstrap is zeroed at `terminated` (at rest, or past the line) and kept at
+`truncated` (the time limit).
 
 Exploration (Algorithm 1, and what we changed): `agent.noise.GaussianPedalNoise`, a ~ clip(N(μ(s), σ),
 −1, 1) with σ ×0.999 per step once learning has started.
@@ -93,7 +94,8 @@ class DDPGConfig:
     """Replay memory capacity (transitions): the paper's "first 50 episodes" × ~300 steps (coasting from
     60 km/h reaches the stop line in ~290 steps), a FIFO ring."""
     learning_starts: int | None = None
-    """Updates begin once the memory holds this many transitions (None: once it is full, the paper's)."""
+    """Updates begin once the memory holds this many transitions (None: once it is full, our reading of
+    Algorithm 1)."""
     exploration: str = EXPLORATION_DEFAULT
     """Exploration preset (`EXPLORATION`) that supplies the next three fields when they are None."""
     noise_std: float | None = None

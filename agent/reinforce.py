@@ -8,8 +8,8 @@ baseline per start speed, `distinct_starts`) — and an Adam ascent step (the pa
 rate 0.001, γ = 0.995).
 
 Convergence: the paper stops when "the gradient is close to 0", but a Monte-Carlo gradient never is
-(DESIGN.md: Adam's plateau at lr 1e-3 is the noise floor). We stop when the mean return over the last
-`window` iterations improved by less than `return_tolerance` (relative) on the `window` before, and
+(docs/design.md: Adam's plateau at lr 1e-3 is the noise floor). It stops when the mean return over the
+last `window` iterations improved by less than `return_tolerance` (relative) on the `window` before, and
 the sampled episodes succeed at least `success_target` of the time; or at `max_iterations`.
 """
 
@@ -62,17 +62,17 @@ class ReinforceConfig:
     near −100 stops at the first plateau, far from the optimum GIRL assumes."""
     initial_speeds: tuple[float, float] = (30.0 / 3.6, 70.0 / 3.6)
     """Range of the training starts (m/s). The paper trains at a fixed 60 km/h (the limit):
-    (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's fixed
+    (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's ω
     reward the policy then settles too slowly from 70 km/h (a failure); with 30–70 km/h it succeeds
     from every start (`bench/reinforce_notes.md`; tests/test_reinforce.py, slow)."""
     distinct_starts: int = 0
     """0: each episode's start is drawn uniformly from `initial_speeds`, with one baseline for the
-    batch (the paper's estimator). k ≥ 1: k start speeds evenly spaced over `initial_speeds`, each
+    batch (plain G(PO)MDP). k ≥ 1: k start speeds evenly spaced over `initial_speeds`, each
     run by an equal share (≥ 2) of the episodes and given its own baseline (`irl.girl.jacobian`'s
     groups). Most of the spread of the returns is the start's, and a baseline per start removes it
     (the noise at θ_E: `bench/girl_study.md`); `apprentice validate`'s round trip, which needs a
     tight optimum, uses 5. Not the default: on the rewards here the sharper ascent finds what the
-    reward prefers over `sumo_net.success` (on the paper's fixed reward a better return for a settle
+    reward prefers over `sumo_net.success` (on the paper's ω a better return for a settle
     from 70 km/h that fails). A baseline from its own few episodes shrinks the estimate, which Adam's
     scale-free steps do not feel (both measured: `bench/reinforce_notes.md`)."""
     scenario: str | None = None

@@ -1,7 +1,7 @@
 """Policy features φ(s): the 9 inputs of the linear expert policy and of the RL policies.
 
 The paper builds 9 features from the state without listing them (section IV-B). Ours include the terms
-of SUMO's IDM acceleration, so that the linear policy class can represent the SUMO expert (DESIGN.md: a
+of SUMO's IDM acceleration, so that the linear policy class can represent the SUMO expert (a
 feasibility run without them could not pull away from low speeds or stopped far short):
 
     a_IDM = a_max [1 − (v/v0)^δ − (s*/s)²],   s* = s0 + v T + v Δv / (2 √(a_max b))

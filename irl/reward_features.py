@@ -3,15 +3,15 @@
 The reward is linear in three features, r = ωᵀϕ(s), one per intention of the paper's section IV-C
 (eqs. 10–12):
 stop in front of the sign (`stop`, ϕ1), keep to the limit (`speed`, ϕ2), drive comfortably
-(`comfort`, ϕ3). Two sets (DESIGN.md, "Reward learning"):
+(`comfort`, ϕ3). Two sets (docs/design.md, "Reward learning"):
 
 - `paper`: the paper's equations. Its hinges ϕ2 and ϕ3 are exactly 0 on ordinary driving, so their GIRL
-  Jacobian columns vanish on a driver that never speeds or brakes hard (DESIGN.md's known failure).
+  Jacobian columns vanish on a driver that never speeds or brakes hard (docs/design.md's known failure).
 - `smooth`: the same intentions with terms that vary on every step (IDM's free-road term for speed, a
   quadratic for comfort), so that each column carries information.
 
-Features are computed from the state s_k in which the action was taken (DESIGN.md's data rows). The
-terminal state is absorbing (DESIGN.md, "Episodes, the absorbing terminal state, and success"): its
+Features are computed from the state s_k in which the action was taken (docs/design.md's data rows). The
+terminal state is absorbing (docs/design.md, "Episodes, the absorbing terminal state, and success"): its
 features for the rest of time, γ/(1 − γ) · ϕ_abs, are added to the last step's (`tail_features`), and
 `episode_features` is what GIRL and RL returns use.
 
@@ -50,14 +50,14 @@ OUTCOMES = ("stopped", "ran_stop", "timeout")
 """Episode outcomes (`info["outcome"]` of the env); each has its own tail."""
 
 RAN_STOP_FEATURES = (-1.0, 0.0, 0.0)
-"""ϕ_abs after running the stop sign: the goal is never reached, the worst ϕ1 forever (DESIGN.md)."""
+"""ϕ_abs after running the stop sign: the goal is never reached, the worst ϕ1 forever."""
 
 
 @dataclass(frozen=True)
 class RewardConfig:
     """The reward features' constants, SI units (a run's config holds them; `from_dict`/`as_dict`).
 
-    ϕ1's σ is per dimension (DESIGN.md departs from the paper's single σ: sigma_v == sigma_d is it).
+    ϕ1's σ is per dimension (docs/design.md departs from the paper's single σ: sigma_v == sigma_d is it).
     """
 
     d_star: float = 2.0
@@ -67,7 +67,7 @@ class RewardConfig:
     sigma_v: float = 2.0
     """σ of ϕ1 along the speed (m/s); 2 m/s (7 km/h) so that coming to rest scores, crawling does not."""
     sigma_d: float = 10.0
-    """σ of ϕ1 along d_stop (m); 10 m keeps the optimum at d* (50 m moves it ~20 m short, DESIGN.md) and,
+    """σ of ϕ1 along d_stop (m); 10 m keeps the optimum at d* (50 m moves it ~20 m short) and,
     unlike 5 m, grades stops up to ~25 m short (15 m short: ϕ1 = −0.57, not −0.97) instead of ≈ failing.
     """
     comfort_g: float = 0.5
@@ -134,7 +134,7 @@ def _stop(v: Value, d_stop: Value, c: RewardConfig) -> Value:
     exp, _ = _math(v, d_stop)
     z_v = (v - c.v_star) / c.sigma_v
     z_d = (d_stop - c.d_star) / c.sigma_d
-    return exp(-0.5 * (z_v * z_v + z_d * z_d)) - 1.0  # paper eq. 10 (ϕ1), σ per dimension (DESIGN.md)
+    return exp(-0.5 * (z_v * z_v + z_d * z_d)) - 1.0  # eq. 10 (ϕ1), σ per dimension (docs/design.md)
 
 
 def _paper(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> tuple[Value, ...]:
@@ -146,9 +146,9 @@ def _paper(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> 
 
 def _smooth(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> tuple[Value, ...]:
     ratio = abs(v) / v_lim
-    speed = -(ratio**c.speed_exponent)  # DESIGN.md `smooth` ϕ2 = −(v/v_lim)⁴, IDM's free-road term
+    speed = -(ratio**c.speed_exponent)  # docs/design.md `smooth` ϕ2 = −(v/v_lim)⁴, IDM's free-road term
     a_g = a / c.g
-    comfort = -(a_g * a_g)  # DESIGN.md `smooth` ϕ3 = −(a/g)²
+    comfort = -(a_g * a_g)  # docs/design.md `smooth` ϕ3 = −(a/g)²
     return _stop(v, d_stop, c), speed, comfort
 
 
@@ -211,7 +211,7 @@ def tail_features_batch(
 ) -> np.ndarray:
     """The absorbing tail γ/(1 − γ) · ϕ_abs of N episodes, (N, 3), from outcomes (N,) and d_finals (N,).
 
-    DESIGN.md's rule, the one used by every return, gradient, GIRL estimate and RL target:
+    docs/design.md's rule, the one used by every return, gradient, GIRL estimate and RL target:
     `stopped` → ϕ_abs = ϕ(v = 0, d_stop = d_final, a = 0) (at rest only ϕ1 can be ≠ 0);
     `ran_stop` → ϕ_abs = (−1, 0, 0); `timeout` → no tail (a truncated episode is bootstrapped as usual).
     d_finals: the last distance to the stop line (m), used for `stopped` only.
@@ -234,7 +234,7 @@ def tail_features_batch(
         at_rest,
         np.where((outcomes == "ran_stop")[:, None], np.array(RAN_STOP_FEATURES), 0.0),
     )
-    return gamma / (1.0 - gamma) * phi_abs  # DESIGN.md: tail = γ/(1 − γ) · ϕ_abs
+    return gamma / (1.0 - gamma) * phi_abs  # docs/design.md: tail = γ/(1 − γ) · ϕ_abs
 
 
 def tail_features(
@@ -254,9 +254,9 @@ def episode_features(
 ) -> np.ndarray:
     """Features of one episode's T action steps, (T, 3), with the absorbing tail added to the last row.
 
-    Row k is ϕ(s_k) for the state the k-th action was taken in (DESIGN.md's data rows); the last row
+    Row k is ϕ(s_k) for the state the k-th action was taken in (docs/design.md's data rows); the last row
     also holds γ/(1 − γ) · ϕ_abs (`tail_features`), so Σ_k γ^k row_k is the episode's discounted
-    feature sum including the absorbing state s_T, s_T+1, … (DESIGN.md: what GIRL and RL returns use).
+    feature sum including the absorbing state s_T, s_T+1, … (what GIRL and RL returns use).
 
     `episode` is a `Trajectory` (its T + 1 states: the terminal one is dropped), or one episode's
     demonstration rows (a DataFrame, one row per action; the terminal state has no row) or mapping of

@@ -32,7 +32,8 @@ from sumo_net.errors import InputError
 from sumo_net.rollout import RolloutPool
 
 BOOTSTRAP_MODES = ("fixed", "full")
-"""fixed: θ_E held at its fit on all episodes; full: θ_E refitted on each resample."""
+"""fixed: θ_E held at the policy given (its fit on the whole set); full: θ_E refitted on each
+resample of the episodes."""
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """Whole episodes in worker processes, each with its own SUMO (libsumo runs one simulation per process).
 
 Workers run whole episodes and send back arrays: stepping a libsumo env across processes one step at a
-time is bound by messages (DESIGN.md measured 1.02× for 2 workers). Every case carries its own seed, from
-which both SUMO's seed and the policy's noise are derived, so results do not depend on the number of
-workers or on which worker ran which case.
+time is bound by messages (a prototype gained next to nothing from 2 workers). Every case carries its own
+seed, from which both SUMO's seed and the policy's noise are derived, so results do not depend on the
+number of workers or on which worker ran which case.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Recorded episodes as arrays, and the one success rule of DESIGN.md that everyone uses."""
+"""Recorded episodes as arrays, and the one success rule of docs/design.md that everyone uses."""
 
 from __future__ import annotations
 
@@ -87,7 +87,7 @@ class Verdict:
 
 
 def success(trajectory: Trajectory | Any, outcome: str | None = None) -> Verdict:
-    """DESIGN.md's success rule for one episode.
+    """docs/design.md's success rule for one episode.
 
     - it ends at rest with d_stop in [0, 5] m;
     - speed: from the first moment at or below the limit (`metrics.settled`) it never exceeds the limit

@@ -1,6 +1,6 @@
 """Demonstration sets: one CSV with a row per step, and a JSON sidecar saying where the rows came from.
 
-Row k of an episode holds the state s_k observed before acting (DESIGN.md's data rows) and `pedal`,
+Row k of an episode holds the state s_k observed before acting (docs/design.md's data rows) and `pedal`,
 the action taken in s_k; the terminal state has no action, so it has no row: its distance to the stop
 line is the per-episode column `d_final` (m), from which the absorbing tail is computed. The
 per-episode columns (`EPISODE_COLUMNS`) are repeated on each of the episode's rows.

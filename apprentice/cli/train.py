@@ -1,0 +1,58 @@
+"""`apprentice train` (the pipeline, or one stage of it) and `apprentice validate` (the round trips)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _train(args: argparse.Namespace) -> None:
+    from apprentice.pipeline import STAGES, train
+
+    stages = list(STAGES) if args.stage == "all" else [args.stage]
+    train(args.config, stages, run_dir=args.run_dir, resume=args.resume, force=args.force)
+
+
+def _validate(args: argparse.Namespace) -> None:
+    from apprentice.round_trips import validate
+
+    budgets = {"round_trip_iterations": args.round_trip_iterations, "samples": args.samples}
+    validate(
+        args.out,
+        iterations=args.iterations,
+        seed=args.seed,
+        workers=args.workers,
+        **{name: value for name, value in budgets.items() if value is not None},
+    )
+
+
+def add_commands(commands: argparse._SubParsersAction) -> None:
+    """Register `train` and `validate` on the top-level sub-parsers."""
+    from apprentice.pipeline import DEFAULT_CONFIG, STAGES
+
+    train = commands.add_parser("train", help="the pipeline: demos → policy → girl → reinforce → ddpg")
+    train.add_argument("stage", nargs="?", default="all", choices=["all", *STAGES])
+    train.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="TOML config")
+    train.add_argument("--run", dest="run_dir", type=Path, help="run folder (default runs/<run.name>)")
+    train.add_argument("--resume", action="store_true", help="continue REINFORCE/DDPG from checkpoints")
+    train.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
+    train.set_defaults(run=_train)
+
+    check_al = commands.add_parser("validate", help="reward and behaviour round trips of the method")
+    check_al.add_argument(
+        "--out", type=Path, default=Path("runs/validate"), help="folder for the tables"
+    )
+    check_al.add_argument(
+        "--iterations", type=int, default=60, help="behaviour round trip: REINFORCE iterations at most"
+    )
+    check_al.add_argument(
+        "--round-trip-iterations",
+        type=int,
+        help="reward round trip: REINFORCE iterations, all run (default 300)",
+    )
+    check_al.add_argument(
+        "--samples", type=int, help="reward round trip: episodes GIRL gets (default 5000)"
+    )
+    check_al.add_argument("--seed", type=int, default=0)
+    check_al.add_argument("--workers", type=int, default=2)
+    check_al.set_defaults(run=_validate)
