@@ -7,6 +7,7 @@ It is the expert's policy class (θ_E by maximum likelihood), GIRL's parametrisa
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -110,7 +111,7 @@ class LinearGaussianPolicy:
                 )
         except InputError:
             raise
-        except (OSError, KeyError, ValueError) as error:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
             raise InputError(f"{path}: not a linear policy file ({error})") from None
         bad = [name for name, w in zip(NAMES, policy.theta, strict=True) if not np.isfinite(w)]
         if bad:

@@ -24,7 +24,7 @@ import pandas as pd
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
-from sumo_net.files import atomic_write, locked
+from sumo_net.files import PARTIAL_SUFFIX, atomic_write, locked
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
 
@@ -178,10 +178,14 @@ def demo_meta(scenario: Scenario, step_length: float, command: Sequence[str]) ->
 def append(path: str | Path, new: DemoSet) -> DemoSet:
     """Add `new`'s episodes to the set at `path` (created if missing); earlier episodes are kept.
 
-    Under the set's lock: a second writer waits, then appends to what the first one wrote.
+    Under the set's lock: a second writer waits, then appends to what the first one wrote; the
+    temporary files of a writer killed earlier are removed.
     """
     path = Path(path)
     with locked(path, wait=True, what="demonstration set"):
+        for name in (path.name, sidecar_path(path).name):
+            for stale in path.parent.glob(f".{name}.*{PARTIAL_SUFFIX}"):
+                stale.unlink(missing_ok=True)
         combined = DemoSet.load(path).extend(new) if path.exists() else new
         combined.save(path)
     return combined

@@ -134,3 +134,26 @@ def test_ddpg_policy_with_nan_weights_is_refused(tmp_path):
     with pytest.raises(InputError, match="not all finite") as caught:
         load_policy(path)
     assert str(path) in str(caught.value)
+
+
+CORRUPT_FILES = {
+    "truncated": lambda data: data[:500],
+    "cut in the middle": lambda data: data[: len(data) // 2],
+    "not a zip": lambda data: b"garbage",
+    "empty": lambda data: b"",
+}
+
+
+@pytest.mark.parametrize("name", CORRUPT_FILES)
+def test_corrupt_policy_files_are_refused_in_one_line(expert, tmp_path, name):
+    demos, good = expert
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(CORRUPT_FILES[name](good.read_bytes()))
+    shutil.copy(demos, tmp_path / "d.csv")
+    shutil.copy(demos.with_suffix(".json"), tmp_path / "d.json")
+    before = snapshot(tmp_path)
+    result = apprentice(
+        "irl", "fit", "--demos", tmp_path / "d.csv", "--policy", bad, "--out", tmp_path / "girl.json"
+    )
+    assert_bad_input(result, "bad.npz", "not a linear policy file")
+    assert snapshot(tmp_path) == before

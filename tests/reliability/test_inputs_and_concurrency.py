@@ -146,3 +146,5 @@ def test_kill_9_during_an_append_loses_nothing_that_was_saved(small_set, tmp_pat
         loaded = DemoSet.load(path)
         assert loaded.n_episodes >= small_set.n_episodes
         assert loaded.n_episodes % 3 == 0  # whole appends only: 3 + 6k
+    append(path, small_set)  # the next writer clears what the killed ones left
+    assert not [p.name for p in tmp_path.iterdir() if p.name.endswith(".partial")]
