@@ -14,11 +14,12 @@ from pathlib import Path
 
 import pytest
 
+from apprentice.cli.main import main as apprentice
 from irl.demos.dataset import DemoSet, append, sidecar_path
 from irl.demos.generate import DemoSpec, generate_demos
 from sumo_net.errors import InputError
 from sumo_net.files import locked
-from tests.helpers import ROOT, run_apprentice
+from tests.helpers import ROOT
 
 BAD_CONFIGS = {
     "text_for_an_integer": ("demos", 'episodes = "many"'),
@@ -48,7 +49,7 @@ def _tree(folder: Path) -> dict[str, str]:
 
 
 @pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
-def test_bad_config_values_are_refused_before_anything_is_written(case, tmp_path):
+def test_bad_config_values_are_refused_before_anything_is_written(case, tmp_path, capsys):
     section, line = BAD_CONFIGS[case]
     config = tmp_path / "bad.toml"
     config.write_text(f"[{section}]\n{line}\n")
@@ -56,10 +57,11 @@ def test_bad_config_values_are_refused_before_anything_is_written(case, tmp_path
     run.mkdir()
     (run / "config.toml").write_text("# the earlier run's config\n")
     before = _tree(tmp_path)
-    result = run_apprentice("train", "all", "--config", config, "--run", run)
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in result.stderr
+    code = apprentice(["train", "all", "--config", str(config), "--run", str(run)])
+    stderr = capsys.readouterr().err
+    assert code == 2, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in stderr
     assert str(config) in lines[0] and f"[{section}]" in lines[0]
     assert _tree(tmp_path) == before
 
@@ -76,9 +78,12 @@ def _append_many(path: str, demos: DemoSet, times: int, start: multiprocessing.E
         append(path, demos)
 
 
-def test_concurrent_appends_keep_every_episode(small_set, tmp_path):
+@pytest.mark.parametrize(
+    "trials", [3, pytest.param(20, marks=pytest.mark.slow)], ids=["3 trials", "20 trials"]
+)
+def test_concurrent_appends_keep_every_episode(small_set, tmp_path, trials):
     context = multiprocessing.get_context("spawn")
-    for trial in range(20):
+    for trial in range(trials):
         path = tmp_path / f"set{trial}.csv"
         start = context.Event()
         writers = [
