@@ -64,7 +64,7 @@ class ReinforceConfig:
     """Range of the training starts (m/s). The paper trains at a fixed 60 km/h (the limit):
     (60/3.6, 60/3.6). That never shows the policy a start above the limit, and on the paper's ω
     reward the policy then settles too slowly from 70 km/h (a failure); with 30–70 km/h it succeeds
-    from every start (`bench/reinforce_notes.md`; tests/test_reinforce.py, slow)."""
+    from every start (`bench/reinforce_notes.md`; tests/agent/test_reinforce.py, slow)."""
     distinct_starts: int = 0
     """0: each episode's start is drawn uniformly from `initial_speeds`, with one baseline for the
     batch (plain G(PO)MDP). k ≥ 1: k start speeds evenly spaced over `initial_speeds`, each

@@ -31,7 +31,7 @@ On our task most of a return's spread between episodes is the start speed's (a 7
 longer, costlier drive than a 30 km/h one), which one baseline for all cannot remove (how much noise
 the per-speed baselines take out of REINFORCE's gradient at θ_E: `bench/girl_study.md`). A baseline
 estimated from its own batch holds each episode's own return, which shrinks the estimate the more the
-smaller the group (measured on the LQR of `tests/test_girl.py`: `bench/reinforce_notes.md`): keep
+smaller the group (measured on the LQR of `tests/irl/test_girl.py`: `bench/reinforce_notes.md`): keep
 groups large.
 
 Episodes of different lengths are padded to a common T and marked by a mask. A padded step is
