@@ -79,6 +79,11 @@ class GirlResult:
             the data do not determine.
         intervals: (q, 2) 5 % and 95 % percentiles of each weight over episode-bootstrap
             resamples, or None without bootstrap.
+        scale_free_residual: min over the simplex of ‖Ĵ ω‖ with Ĵ the kept columns of J each
+            divided by its norm: how well any ω of the family makes the expert stationary, free of
+            the features' scales (0: exactly; 1: no better than one feature alone). The raw
+            ‖J ω‖ can be made small by sliding onto the smallest column, this cannot.
+        scale_free_weights: (q,) the ω that attains it (the weights on unit-norm columns).
     """
 
     weights: np.ndarray
@@ -88,6 +93,8 @@ class GirlResult:
     dropped: tuple[int, ...]
     singular_values: np.ndarray
     intervals: np.ndarray | None
+    scale_free_residual: float
+    scale_free_weights: np.ndarray
 
 
 def jacobian(
@@ -171,7 +178,6 @@ def recover(
     relative = norms / largest
     kept = relative >= DROP_TOLERANCE
     weights = _weights(jac, kept)
-    kept_columns = jac[:, kept] / norms[kept]
     intervals = None
     if n_bootstrap > 0:
         intervals = _bootstrap_intervals(credit, gain, labels, baseline, kept, int(n_bootstrap), seed)
@@ -181,8 +187,8 @@ def recover(
         gradient_norm=float(np.linalg.norm(jac @ weights)),
         column_norms=relative,
         dropped=tuple(int(i) for i in np.flatnonzero(~kept)),
-        singular_values=np.linalg.svd(kept_columns, compute_uv=False),
         intervals=intervals,
+        **_scale_free_diagnostics(jac, norms, kept),
     )
 
 
@@ -283,6 +289,18 @@ def _ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
     """numerator / denominator[..., None], 0 where the denominator is 0 (the optimal baseline)."""
     safe = np.where(denominator > 0.0, denominator, 1.0)[..., None]
     return np.where(denominator[..., None] > 0.0, numerator / safe, 0.0)
+
+
+def _scale_free_diagnostics(jac: np.ndarray, norms: np.ndarray, kept: np.ndarray) -> dict:
+    """On the kept columns divided by their norms Ĵ: its singular values, and the simplex minimiser
+    of ‖Ĵ ω‖ with that minimum (`GirlResult`)."""
+    unit_columns = jac / np.where(kept, norms, 1.0)
+    weights = _weights(unit_columns, kept)
+    return {
+        "singular_values": np.linalg.svd(unit_columns[:, kept], compute_uv=False),
+        "scale_free_residual": float(np.linalg.norm(unit_columns @ weights)),
+        "scale_free_weights": weights,
+    }
 
 
 def _weights(jac: np.ndarray, kept: np.ndarray) -> np.ndarray:

@@ -31,6 +31,9 @@ from irl.reward_features import (
 from sumo_net.errors import InputError
 from sumo_net.rollout import RolloutPool
 
+PIN_WIDTH = 0.25
+"""A weight whose 5–95 % bootstrap interval is wider than this is not pinned by the data."""
+
 BOOTSTRAP_MODES = ("fixed", "full")
 """fixed: θ_E held at the policy given (its fit on the whole set); full: θ_E refitted on each
 resample of the episodes."""
@@ -149,6 +152,9 @@ def girl_summary(
         "conditioning": float(singular[-1] / singular[0]),
         "gradient_norm": result.gradient_norm,
         "on_vertex": bool(np.max(result.weights) > 0.999),
+        "scale_free_residual": result.scale_free_residual,
+        "scale_free_weights": dict(zip(FEATURE_NAMES, result.scale_free_weights.tolist(), strict=True)),
+        "unpinned": unpinned(result),
         "feature_set": settings.features,
         "reward_config": DEFAULT_CONFIG.as_dict(),
         "source": settings.source,
@@ -161,6 +167,16 @@ def girl_summary(
         "seconds": seconds,
         "paper_weights": list(PAPER_WEIGHTS),
     }
+
+
+def unpinned(result: GirlResult) -> list[str]:
+    """The features whose weight the data do not determine: dropped (a Jacobian column ~0), or with a
+    bootstrap interval wider than `PIN_WIDTH`. Their reported weight is not a measured preference."""
+    names = [FEATURE_NAMES[i] for i in result.dropped]
+    if result.intervals is not None:
+        wide = result.intervals[:, 1] - result.intervals[:, 0] > PIN_WIDTH
+        names += [name for name, w in zip(FEATURE_NAMES, wide, strict=True) if w and name not in names]
+    return names
 
 
 def girl_gamma(girl_json: Path) -> float:
@@ -188,9 +204,20 @@ def format_girl(summary: dict[str, Any]) -> str:
         f"  ‖Jω‖ {summary['gradient_norm']:.3g}; singular values of the column-normalised J {values}"
     )
     lines.append(f"  conditioning σ_min/σ_max {summary['conditioning']:.3g}")
+    free = " · ".join(f"{w:.3f}" for w in summary["scale_free_weights"].values())
+    lines.append(
+        f"  scale-free residual min ‖Ĵω‖ {summary['scale_free_residual']:.3f} at ω [{free}] "
+        "(unit-norm columns; 0: some ω makes θ_E stationary, 1: none beats one feature)"
+    )
     lines += [
         f"warning: the data cannot identify {name!r} (Jacobian column ~0): weight 0"
         for name in summary["dropped"]
+    ]
+    lines += [
+        f"warning: the data do not pin the {name!r} weight (5–95 % interval wider than {PIN_WIDTH}): "
+        "its value is not a measured preference"
+        for name in summary["unpinned"]
+        if name not in summary["dropped"]
     ]
     if summary["on_vertex"]:
         lines.append(
