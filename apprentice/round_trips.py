@@ -16,11 +16,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from agent.ddpg import DDPGConfig, train_ddpg
 from agent.reinforce import ReinforceConfig, train_reinforce
 from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
@@ -123,44 +125,93 @@ def within_style_scale(variances: list[pd.Series]) -> pd.Series:
     return pooled.replace(0.0, 1.0)
 
 
-def behaviour_round_trip(pool: RolloutPool, out: Path, iterations: int, seed: int) -> pd.DataFrame:
-    """Each style's demos → GIRL → REINFORCE policy, against every style's expert metrics."""
-    experts, learned, variances, weights = {}, {}, [], {}
-    cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate(range(30, 71, 5))]
-    for style in STYLES:
-        demos, good = make_demos(pool, style, 150, seed)
-        experts[style] = style_metrics(good)
-        variances.append(pd.DataFrame([style_metrics([t]) for t in good]).var())
-        expert = fit_expert(demos, "good").policy
-        inputs = girl_inputs(
-            demos, expert, "smooth", "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
-        )
-        girl = fit_girl(inputs, GIRL_GAMMA)
-        weights[style] = girl.weights.round(3).tolist()
-        reward = Reward(girl.weights, "smooth")
-        config = ReinforceConfig(max_iterations=iterations, seed=seed)
-        policy, _ = train_reinforce(config, reward, expert, out / f"behaviour_{style}", progress=False)
-        learned[style] = style_metrics(pool.run(policy.greedy(), cases))
-    table = pd.DataFrame(experts).T
-    scale = within_style_scale(variances)
+LEARNERS = ("reinforce", "ddpg")
+"""The behaviour round trip's learners: REINFORCE from θ_E, and DDPG from scratch (the real test of
+a reward: optimised from nothing, does it drive like the demonstrations?)."""
+GRID_KMH = tuple(range(30, 71, 5))
+"""Start speeds (km/h) of the greedy drives whose style metrics are compared."""
+
+
+@dataclass(frozen=True)
+class StyleTrip:
+    """One style's round trip: its demonstrations' metrics and spread, GIRL's ω, and per learner the
+    greedy policy's metrics and mean discounted return under ω (the demonstrator's beside it)."""
+
+    expert: dict[str, float]
+    variance: pd.Series
+    weights: list[float]
+    learned: dict[str, dict[str, float]]
+    returns: dict[str, float]
+
+
+def style_round_trip(
+    pool: RolloutPool, style: str, out: Path, iterations: int, ddpg_episodes: int, seed: int
+) -> StyleTrip:
+    """demos → θ_E → GIRL (rollouts of θ_E, a baseline per start) → REINFORCE from θ_E and DDPG from
+    scratch, each driven greedily from `GRID_KMH` and from the good demonstrations' own starts."""
+    demos, good = make_demos(pool, style, 150, seed)
+    expert = fit_expert(demos, "good").policy
+    inputs = girl_inputs(
+        demos, expert, "smooth", "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
+    )
+    reward = Reward(fit_girl(inputs, GIRL_GAMMA).weights, "smooth")
+    reinforce, _ = train_reinforce(
+        ReinforceConfig(max_iterations=iterations, seed=seed), reward, expert,
+        out / f"behaviour_{style}", progress=False,
+    )  # fmt: skip
+    ddpg = train_ddpg(
+        DDPGConfig(gamma=GIRL_GAMMA, max_episodes=ddpg_episodes, seed=seed), reward,
+        out / f"behaviour_{style}_ddpg", progress=False,
+    ).policy  # fmt: skip
+    grid = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate(GRID_KMH)]
+    starts = [Case(float(t["v"][0]), seed=i) for i, t in enumerate(good)]
+    policies = {"reinforce": reinforce.greedy(), "ddpg": ddpg}
+    returns = {"demonstrations": _mean_return(reward, good)}
+    learned = {}
+    for name, policy in policies.items():
+        learned[name] = style_metrics(pool.run(policy, grid))
+        returns[name] = _mean_return(reward, pool.run(policy, starts))
+    variance = pd.DataFrame([style_metrics([t]) for t in good]).var()
+    weights = reward.weights.round(3).tolist()
+    return StyleTrip(style_metrics(good), variance, weights, learned, returns)
+
+
+def _mean_return(reward: Reward, trajectories: list[Trajectory]) -> float:
+    """Mean discounted return Σ γ^k r_k (tail included) under `reward` at GIRL's γ."""
+    return float(np.mean([reward.discounted_return(t, GIRL_GAMMA) for t in trajectories]))
+
+
+def behaviour_round_trip(
+    pool: RolloutPool, out: Path, iterations: int, seed: int, ddpg_episodes: int = 300
+) -> pd.DataFrame:
+    """Each style's demos → GIRL → REINFORCE and DDPG policies, against every style's expert metrics,
+    in units of the pooled within-style spread; a row per style and learner."""
+    trips = {s: style_round_trip(pool, s, out, iterations, ddpg_episodes, seed) for s in STYLES}
+    table = pd.DataFrame({s: trip.expert for s, trip in trips.items()}).T
+    scale = within_style_scale([trip.variance for trip in trips.values()])
     records = []
-    for style in STYLES:
-        distances = {
-            other: float(np.linalg.norm((pd.Series(learned[style]) - table.loc[other]) / scale))
-            for other in STYLES
-        }
-        closest = min(distances, key=distances.get)
-        records.append(
-            {
-                "policy": style,
-                "girl_weights": weights[style],
-                **{f"policy_{k}": v for k, v in learned[style].items()},
-                **{f"expert_{k}": v for k, v in experts[style].items()},
-                **{f"distance_to_{o}": d for o, d in distances.items()},
-                "closest_expert": closest,
-                "holds": closest == style,
-            }
-        )
+    for style, trip in trips.items():
+        for learner in LEARNERS:
+            learned = pd.Series(trip.learned[learner])
+            gaps = ((learned - table.loc[style]) / scale).abs()
+            distances = {o: float(np.linalg.norm((learned - table.loc[o]) / scale)) for o in STYLES}
+            closest = min(distances, key=distances.get)
+            records.append(
+                {
+                    "policy": style,
+                    "learner": learner,
+                    "girl_weights": trip.weights,
+                    **{f"policy_{k}": v for k, v in trip.learned[learner].items()},
+                    **{f"expert_{k}": v for k, v in trip.expert.items()},
+                    **{f"distance_to_{o}": d for o, d in distances.items()},
+                    "largest_metric_gap": float(gaps.max()),
+                    "within_one_spread": bool((gaps <= 1.0).all()),
+                    "return_demonstrations": trip.returns["demonstrations"],
+                    "return_policy": trip.returns[learner],
+                    "closest_expert": closest,
+                    "holds": closest == style,
+                }
+            )
     return pd.DataFrame.from_records(records)
 
 
@@ -171,15 +222,17 @@ def validate(
     samples: int = ROUND_TRIP_SAMPLES,
     seed: int = 0,
     workers: int = 2,
+    ddpg_episodes: int = 300,
 ) -> None:
     """Both round trips; tables to `out` (CSV and Markdown) and to the terminal.
 
     `iterations`: the behaviour round trip's REINFORCE budget (it stops at convergence, as in
-    `make train`); `round_trip_iterations`: the reward round trip's, run in full."""
+    `make train`); `round_trip_iterations`: the reward round trip's, run in full; `ddpg_episodes`:
+    DDPG's budget from scratch in the behaviour round trip (it stops once solved, as in `make train`)."""
     out = Path(out)
     with RolloutPool(workers) as pool:
         rewards = reward_round_trip(pool, out, round_trip_iterations, samples, seed)
-        behaviour = behaviour_round_trip(pool, out, iterations, seed)
+        behaviour = behaviour_round_trip(pool, out, iterations, seed, ddpg_episodes)
     write_csv(out / "reward_round_trip.csv", rewards)
     write_csv(out / "behaviour_round_trip.csv", behaviour)
     text = [

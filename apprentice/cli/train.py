@@ -16,7 +16,11 @@ def _train(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from apprentice.round_trips import validate
 
-    budgets = {"round_trip_iterations": args.round_trip_iterations, "samples": args.samples}
+    budgets = {
+        "round_trip_iterations": args.round_trip_iterations,
+        "samples": args.samples,
+        "ddpg_episodes": args.ddpg_episodes,
+    }
     validate(
         args.out,
         iterations=args.iterations,
@@ -52,6 +56,9 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     )
     check_al.add_argument(
         "--samples", type=int, help="reward round trip: episodes GIRL gets (default 5000)"
+    )
+    check_al.add_argument(
+        "--ddpg-episodes", type=int, help="behaviour round trip: DDPG's episodes at most (default 300)"
     )
     check_al.add_argument("--seed", type=int, default=0)
     check_al.add_argument("--workers", type=int, default=2)

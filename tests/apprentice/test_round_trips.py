@@ -11,13 +11,16 @@ from tests.helpers import run_apprentice
 def test_validate_runs_end_to_end_and_writes_its_tables(tmp_path):
     result = run_apprentice(
         "validate", "--out", tmp_path, "--iterations", "2", "--round-trip-iterations", "3",
-        "--samples", "20",
+        "--samples", "20", "--ddpg-episodes", "2",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     for name in ("reward_round_trip.csv", "behaviour_round_trip.csv", "validate.md"):
         assert (tmp_path / name).exists(), name
     text = (tmp_path / "validate.md").read_text()
     assert "Reward round trip" in text and "closest_expert" in text
+    behaviour = pd.read_csv(tmp_path / "behaviour_round_trip.csv")
+    assert sorted(behaviour["learner"].unique()) == ["ddpg", "reinforce"] and len(behaviour) == 6
+    assert behaviour[["return_demonstrations", "return_policy"]].notna().all().all()
 
 
 def test_behaviour_distances_are_in_units_of_the_within_style_spread():
