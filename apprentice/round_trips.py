@@ -28,6 +28,7 @@ from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
+from irl.girl import reward_weights
 from irl.girl_inputs import GIRL_GAMMA, girl_inputs, inputs_from_episodes
 from irl.reward import Reward
 from irl.reward_fit import fit_girl
@@ -145,16 +146,24 @@ class StyleTrip:
 
 
 def style_round_trip(
-    pool: RolloutPool, style: str, out: Path, iterations: int, ddpg_episodes: int, seed: int
+    pool: RolloutPool,
+    style: str,
+    out: Path,
+    budgets: tuple[int, int],
+    seed: int,
+    objective: str = "raw",
 ) -> StyleTrip:
-    """demos → θ_E → GIRL (rollouts of θ_E, a baseline per start) → REINFORCE from θ_E and DDPG from
-    scratch, each driven greedily from `GRID_KMH` and from the good demonstrations' own starts."""
+    """demos → θ_E → GIRL (rollouts of θ_E, a baseline per start; `objective` of
+    `irl.girl.reward_weights`) → REINFORCE from θ_E and DDPG from scratch (`budgets`: their
+    iterations and episodes at most), each driven greedily from `GRID_KMH` and from the good
+    demonstrations' own starts."""
+    iterations, ddpg_episodes = budgets
     demos, good = make_demos(pool, style, 150, seed)
     expert = fit_expert(demos, "good").policy
     inputs = girl_inputs(
         demos, expert, "smooth", "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
     )
-    reward = Reward(fit_girl(inputs, GIRL_GAMMA).weights, "smooth")
+    reward = Reward(reward_weights(fit_girl(inputs, GIRL_GAMMA), objective), "smooth")
     reinforce, _ = train_reinforce(
         ReinforceConfig(max_iterations=iterations, seed=seed), reward, expert,
         out / f"behaviour_{style}", progress=False,
@@ -182,11 +191,17 @@ def _mean_return(reward: Reward, trajectories: list[Trajectory]) -> float:
 
 
 def behaviour_round_trip(
-    pool: RolloutPool, out: Path, iterations: int, seed: int, ddpg_episodes: int = 300
+    pool: RolloutPool,
+    out: Path,
+    iterations: int,
+    seed: int,
+    ddpg_episodes: int = 300,
+    objective: str = "raw",
 ) -> pd.DataFrame:
     """Each style's demos → GIRL → REINFORCE and DDPG policies, against every style's expert metrics,
     in units of the pooled within-style spread; a row per style and learner."""
-    trips = {s: style_round_trip(pool, s, out, iterations, ddpg_episodes, seed) for s in STYLES}
+    budgets = (iterations, ddpg_episodes)
+    trips = {s: style_round_trip(pool, s, out, budgets, seed, objective) for s in STYLES}
     table = pd.DataFrame({s: trip.expert for s, trip in trips.items()}).T
     scale = within_style_scale([trip.variance for trip in trips.values()])
     records = []

@@ -5,7 +5,7 @@ REINFORCE from θ_E and DDPG from scratch → greedy drives from 30–70 km/h, c
 demonstrations on the style metrics, in units of the pooled within-style spread
 (`apprentice.round_trips.behaviour_round_trip`); and the return gap, the demonstrators' and the
 policy's mean discounted return under the recovered ω from the same starts. Writes
-bench/reward_test.md and .csv.
+bench/reward_test.md and .csv (`reward_test_scale_free.*` for that objective).
 
     python bench/reward_test.py [--seeds 0 1 2] [--workers 2]
 """
@@ -52,18 +52,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--objective", choices=["raw", "scale_free"], default="raw")
     args = parser.parse_args()
+    name = "reward_test" if args.objective == "raw" else f"reward_test_{args.objective}"
     tables = []
     with tempfile.TemporaryDirectory() as scratch, RolloutPool(args.workers) as pool:
         for seed in args.seeds:
-            table = behaviour_round_trip(pool, Path(scratch) / str(seed), 60, seed)
+            table = behaviour_round_trip(
+                pool, Path(scratch) / str(seed), 60, seed, objective=args.objective
+            )
             tables.append(table.assign(seed=seed))
     results = pd.concat(tables, ignore_index=True)
-    results.to_csv(HERE / "reward_test.csv", index=False)
+    results.to_csv(HERE / f"{name}.csv", index=False)
     lines = [
         "# The test of a recovered reward",
         "",
-        f"`python bench/reward_test.py --seeds {' '.join(map(str, args.seeds))}`: "
+        f"`python bench/reward_test.py --seeds {' '.join(map(str, args.seeds))} "
+        f"--objective {args.objective}`: GIRL's objective `{args.objective}` "
+        "(`irl.girl.reward_weights`); "
         "`apprentice.round_trips.behaviour_round_trip` per seed (smooth features, GIRL on 250 "
         "rollouts of θ_E from 5 start speeds, γ 0.995; REINFORCE from θ_E, DDPG from scratch at GIRL's "
         "γ, 300 episodes at most; greedy drives from 30–70 km/h in 5 km/h steps). A gap is "
@@ -87,7 +93,7 @@ def main() -> None:
         holds=("holds", "sum"), within_one_spread=("within_one_spread", "sum"), rows=("holds", "size")
     )
     lines += ["## Over all seeds", "", markdown_table(summary.reset_index(), 0), ""]
-    (HERE / "reward_test.md").write_text("\n".join(lines))
+    (HERE / f"{name}.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
 

@@ -291,6 +291,28 @@ def _ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
     return np.where(denominator[..., None] > 0.0, numerator / safe, 0.0)
 
 
+OBJECTIVES = ("raw", "scale_free")
+"""GIRL's objective: `raw`, argmin over the simplex of ‖J ω‖² (Pirotta & Restelli; the paper's);
+`scale_free`, the same on unit-norm columns, mapped back to the features' own scales."""
+
+
+def reward_weights(result: GirlResult, objective: str = "raw") -> np.ndarray:
+    """The reward weights (q,) on the simplex that `objective` picks.
+
+    `scale_free`: ω̃ minimises ‖Ĵ ω̃‖ with Ĵ = J divided column-wise by the norms; since
+    Ĵ ω̃ = J (ω̃ / ‖J_i‖), the reward weights are ω_i ∝ ω̃_i / ‖J_i‖. Departure (docs/design.md): the raw
+    argmin slides onto the smallest column whatever the driver prefers; this one does not.
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"GIRL objective must be one of {OBJECTIVES}, got {objective!r}")
+    if objective == "raw":
+        return result.weights
+    kept = result.scale_free_weights > 0
+    weights = np.zeros_like(result.scale_free_weights)
+    weights[kept] = result.scale_free_weights[kept] / result.column_norms[kept]
+    return weights / weights.sum()
+
+
 def _scale_free_diagnostics(jac: np.ndarray, norms: np.ndarray, kept: np.ndarray) -> dict:
     """On the kept columns divided by their norms Ĵ: its singular values, and the simplex minimiser
     of ‖Ĵ ω‖ with that minimum (`GirlResult`)."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from irl.girl import DROP_TOLERANCE, jacobian, recover
+from irl.girl import DROP_TOLERANCE, jacobian, recover, reward_weights
 from irl.simplex import minimize_on_simplex
 from tests.irl.lqr import (
     GAMMA,
@@ -256,6 +256,24 @@ def test_scale_free_residual_ignores_feature_scales_and_the_smallest_column() ->
     unit = result.jacobian / np.linalg.norm(result.jacobian, axis=0)
     best = minimize_on_simplex(unit.T @ unit)
     assert result.scale_free_residual == pytest.approx(np.linalg.norm(unit @ best))
+
+
+def test_scale_free_reward_weights_make_the_same_gradient_as_the_unit_column_solution() -> None:
+    """ω ∝ ω̃ / ‖J_i‖: J ω is Ĵ ω̃ up to a positive factor, and the result is on the simplex."""
+    scores, features, _ = simulate_lqr(TRUE_WEIGHTS[3], N_EPISODES, seed=10)
+    shrunk = recover(scores, features * np.array([1.0, 1.0, 1e-3]), GAMMA)
+    weights = reward_weights(shrunk, "scale_free")
+    assert weights.sum() == pytest.approx(1.0) and (weights >= 0).all()
+    unit = shrunk.jacobian / np.linalg.norm(shrunk.jacobian, axis=0)
+    direction = unit @ shrunk.scale_free_weights
+    np.testing.assert_allclose(
+        shrunk.jacobian @ weights / np.linalg.norm(shrunk.jacobian @ weights),
+        direction / np.linalg.norm(direction),
+        atol=1e-9,
+    )
+    assert reward_weights(shrunk, "raw") is shrunk.weights
+    with pytest.raises(ValueError, match="objective"):
+        reward_weights(shrunk, "best")
 
 
 def test_bootstrap_intervals_contain_estimate_and_are_reproducible() -> None:
