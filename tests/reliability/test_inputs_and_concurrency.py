@@ -3,14 +3,12 @@ data, and a set whose writer was killed between its two files still loads."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import multiprocessing
 import os
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -20,6 +18,7 @@ from irl.demos.generate import DemoSpec, generate_demos
 from sumo_net.errors import InputError
 from sumo_net.files import locked
 from tests.helpers import ROOT
+from tests.reliability.helpers import snapshot
 
 BAD_CONFIGS = {
     "text_for_an_integer": ("demos", 'episodes = "many"'),
@@ -39,15 +38,6 @@ BAD_CONFIGS = {
 }
 
 
-def _tree(folder: Path) -> dict[str, str]:
-    """Every file under `folder` and its sha256: what 'no file changed' compares."""
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file()
-    }
-
-
 @pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
 def test_bad_config_values_are_refused_before_anything_is_written(case, tmp_path, capsys):
     section, line = BAD_CONFIGS[case]
@@ -56,14 +46,14 @@ def test_bad_config_values_are_refused_before_anything_is_written(case, tmp_path
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.toml").write_text("# the earlier run's config\n")
-    before = _tree(tmp_path)
+    before = snapshot(tmp_path)
     code = apprentice(["train", "all", "--config", str(config), "--run", str(run)])
     stderr = capsys.readouterr().err
     assert code == 2, stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in stderr
     assert str(config) in lines[0] and f"[{section}]" in lines[0]
-    assert _tree(tmp_path) == before
+    assert snapshot(tmp_path) == before
 
 
 @pytest.fixture(scope="module")
