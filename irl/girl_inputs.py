@@ -51,7 +51,7 @@ def pad(episodes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return out, mask
 
 
-def _episode_rows(trajectory: Trajectory) -> dict[str, np.ndarray]:
+def episode_rows(trajectory: Trajectory) -> dict[str, np.ndarray]:
     """A rollout's action steps as named columns (the terminal state dropped) plus its pedal."""
     rows = {name: trajectory.states[:-1, i] for i, name in enumerate(STATE_FIELDS)}
     rows["pedal"] = trajectory.pedal
@@ -73,7 +73,7 @@ def inputs_from_episodes(
     for episode in episodes:
         if isinstance(episode, Trajectory):
             features.append(episode_features(feature_set, episode, None, None, gamma, config))
-            episode = _episode_rows(episode)
+            episode = episode_rows(episode)
         else:
             features.append(episode_features(feature_set, episode, None, None, gamma, config))
         scores.append(policy.scores(episode))
