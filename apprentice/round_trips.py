@@ -152,8 +152,9 @@ def style_round_trip(
     budgets: tuple[int, int],
     seed: int,
     objective: str = "raw",
+    features: str = "smooth",
 ) -> StyleTrip:
-    """demos → θ_E → GIRL (rollouts of θ_E, a baseline per start; `objective` of
+    """demos → θ_E → GIRL on reward `features` (rollouts of θ_E, a baseline per start; `objective` of
     `irl.girl.reward_weights`) → REINFORCE from θ_E and DDPG from scratch (`budgets`: their
     iterations and episodes at most), each driven greedily from `GRID_KMH` and from the good
     demonstrations' own starts."""
@@ -161,9 +162,9 @@ def style_round_trip(
     demos, good = make_demos(pool, style, 150, seed)
     expert = fit_expert(demos, "good").policy
     inputs = girl_inputs(
-        demos, expert, "smooth", "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
+        demos, expert, features, "rollouts", pool=pool, seed=seed, episodes=BEHAVIOUR_ROLLOUTS
     )
-    reward = Reward(reward_weights(fit_girl(inputs, GIRL_GAMMA), objective), "smooth")
+    reward = Reward(reward_weights(fit_girl(inputs, GIRL_GAMMA), objective), features)
     reinforce, _ = train_reinforce(
         ReinforceConfig(max_iterations=iterations, seed=seed), reward, expert,
         out / f"behaviour_{style}", progress=False,
@@ -197,11 +198,12 @@ def behaviour_round_trip(
     seed: int,
     ddpg_episodes: int = 300,
     objective: str = "raw",
+    features: str = "smooth",
 ) -> pd.DataFrame:
     """Each style's demos → GIRL → REINFORCE and DDPG policies, against every style's expert metrics,
     in units of the pooled within-style spread; a row per style and learner."""
     budgets = (iterations, ddpg_episodes)
-    trips = {s: style_round_trip(pool, s, out, budgets, seed, objective) for s in STYLES}
+    trips = {s: style_round_trip(pool, s, out, budgets, seed, objective, features) for s in STYLES}
     table = pd.DataFrame({s: trip.expert for s, trip in trips.items()}).T
     scale = within_style_scale([trip.variance for trip in trips.values()])
     records = []

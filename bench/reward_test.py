@@ -53,14 +53,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--objective", choices=["raw", "scale_free"], default="raw")
+    parser.add_argument("--features", choices=["paper", "smooth", "braking"], default="smooth")
     args = parser.parse_args()
-    name = "reward_test" if args.objective == "raw" else f"reward_test_{args.objective}"
+    variant = [x for x in (args.objective, args.features) if x not in ("raw", "smooth")]
+    name = "_".join(["reward_test", *variant])
     tables = []
     with tempfile.TemporaryDirectory() as scratch, RolloutPool(args.workers) as pool:
         for seed in args.seeds:
             table = behaviour_round_trip(
-                pool, Path(scratch) / str(seed), 60, seed, objective=args.objective
-            )
+                pool, Path(scratch) / str(seed), 60, seed, objective=args.objective,
+                features=args.features,
+            )  # fmt: skip
             tables.append(table.assign(seed=seed))
     results = pd.concat(tables, ignore_index=True)
     results.to_csv(HERE / f"{name}.csv", index=False)
@@ -68,9 +71,9 @@ def main() -> None:
         "# The test of a recovered reward",
         "",
         f"`python bench/reward_test.py --seeds {' '.join(map(str, args.seeds))} "
-        f"--objective {args.objective}`: GIRL's objective `{args.objective}` "
-        "(`irl.girl.reward_weights`); "
-        "`apprentice.round_trips.behaviour_round_trip` per seed (smooth features, GIRL on 250 "
+        f"--objective {args.objective} --features {args.features}`: GIRL's objective "
+        f"`{args.objective}` (`irl.girl.reward_weights`), reward features `{args.features}`; "
+        "`apprentice.round_trips.behaviour_round_trip` per seed (GIRL on 250 "
         "rollouts of θ_E from 5 start speeds, γ 0.995; REINFORCE from θ_E, DDPG from scratch at GIRL's "
         "γ, 300 episodes at most; greedy drives from 30–70 km/h in 5 km/h steps). A gap is "
         "|policy − own demonstrations| in units of the pooled within-style spread; the target is ≤ 1 "

@@ -9,6 +9,8 @@ stop in front of the sign (`stop`, ϕ1), keep to the limit (`speed`, ϕ2), drive
   Jacobian columns vanish on a driver that never speeds or brakes hard (docs/design.md's known failure).
 - `smooth`: the same intentions with terms that vary on every step (IDM's free-road term for speed, a
   quadratic for comfort), so that each column carries information.
+- `braking`: `smooth` with comfort charged on braking only, −(min(0, a)/g)², a candidate: under it the
+  expert is closer to stationary (`bench/feature_screen.md`).
 
 Features are computed from the state s_k in which the action was taken (docs/design.md's data rows). The
 terminal state is absorbing (docs/design.md, "Episodes, the absorbing terminal state, and success"): its
@@ -37,7 +39,7 @@ from sumo_net.env import OBS_FIELDS, STATE_FIELDS
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.trajectory import Trajectory
 
-FEATURE_SETS = ("paper", "smooth")
+FEATURE_SETS = ("paper", "smooth", "braking")
 """The reward feature sets `reward_features` knows."""
 
 FEATURE_NAMES = ("stop", "speed", "comfort")
@@ -152,7 +154,18 @@ def _smooth(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) ->
     return _stop(v, d_stop, c), speed, comfort
 
 
-_SETS: dict[str, Callable[..., tuple[Value, ...]]] = {"paper": _paper, "smooth": _smooth}
+def _braking(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> tuple[Value, ...]:
+    stop, speed, _ = _smooth(v, a, d_stop, v_lim, c)
+    _, minimum = _math(v, a, d_stop, v_lim)
+    braking_g = minimum(0.0, a) / c.g
+    return stop, speed, -(braking_g * braking_g)  # ϕ3 = −(min(0, a)/g)²: throttle is free
+
+
+_SETS: dict[str, Callable[..., tuple[Value, ...]]] = {
+    "paper": _paper,
+    "smooth": _smooth,
+    "braking": _braking,
+}
 
 
 def check_feature_set(name: str) -> str:

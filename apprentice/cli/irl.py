@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from irl.reward_features import FEATURE_SETS
 from sumo_net.files import write_json
 
 
@@ -59,7 +60,7 @@ def add_commands(irl_commands) -> None:
     fit.add_argument("--policy", type=Path, help="expert_policy.npz (default: fit on the good episodes)")
     fit.add_argument(
         "--features",
-        choices=["paper", "smooth"],
+        choices=list(FEATURE_SETS),
         default="smooth",
         help="reward features (default smooth: the paper's hinges are 0 on good driving, see README)",
     )

@@ -84,6 +84,12 @@ def test_paper_speed_and_comfort_hinges_by_hand():
     assert phi("paper", 10.0, -0.4 * G, 100.0)[2] == 0.0
 
 
+def test_braking_charges_comfort_on_braking_only_by_hand():
+    assert phi("braking", 10.0, G, 100.0)[2] == 0.0
+    assert phi("braking", 10.0, -G / 2, 100.0)[2] == pytest.approx(-0.25)
+    assert phi("braking", V_LIM / 2, 0.0, 100.0)[1:] == phi("smooth", V_LIM / 2, 0.0, 100.0)[1:]
+
+
 def test_smooth_speed_and_comfort_by_hand():
     assert phi("smooth", V_LIM, 0.0, 100.0)[1] == pytest.approx(-1.0)
     assert phi("smooth", V_LIM / 2, 0.0, 100.0)[1] == pytest.approx(-1.0 / 16)
