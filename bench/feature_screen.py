@@ -21,12 +21,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from irl.reward_features import features_of_state, tail_features
+from sumo_net.dynamics import G
+
 HERE = Path(__file__).resolve().parent
-G = 9.80665
 
 
 def _stop(v, d):
-    return np.exp(-0.5 * ((v / 2.0) ** 2 + ((d - 2.0) / 10.0) ** 2)) - 1.0
+    """ϕ1, the stop bump every set shares (`irl.reward_features`, its default constants)."""
+    return features_of_state("smooth", v, 0.0 * v, d, 1.0 + 0.0 * v)[0]
 
 
 CANDIDATES: dict[str, tuple[str, Callable, str, Callable]] = {
@@ -76,9 +79,10 @@ def episode_features(rows, outcome: str, d_final: float, speed, comfort, gamma: 
     at rest only ϕ1 can be ≠ 0; running the sign is (−1, 0, 0) forever; a timeout has no tail)."""
     v, a, d, vl = (np.asarray(rows[k], dtype=float) for k in ("v", "a", "d_stop", "v_lim"))
     features = np.column_stack([_stop(v, d), speed(v, vl), comfort(a)])
-    rest = np.array([_stop(0.0, d_final), speed(0.0, 1.0), comfort(0.0)])
-    tail = {"stopped": rest, "ran_stop": np.array([-1.0, 0.0, 0.0])}.get(outcome, np.zeros(3))
-    features[-1] += gamma / (1.0 - gamma) * tail
+    tail = tail_features("smooth", outcome, d_final, gamma)  # ϕ1's absorbing tail, the project's rule
+    if outcome == "stopped":  # at rest a candidate's ϕ2, ϕ3 need not be 0 (tracking the limit: −1)
+        tail[1:] = gamma / (1.0 - gamma) * np.array([speed(0.0, 1.0), comfort(0.0)])
+    features[-1] += tail
     return features
 
 

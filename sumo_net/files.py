@@ -10,7 +10,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
@@ -99,10 +99,15 @@ def locked(path: str | Path, wait: bool, what: str) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def remove_partials(folder: str | Path) -> list[Path]:
-    """Delete the temporary files that killed writers left in `folder` (recursively); call it while
-    holding the folder's lock, so that no live writer's file is among them."""
-    stale = sorted(Path(folder).rglob(f".*{PARTIAL_SUFFIX}"))
+def remove_partials(folder: str | Path, names: Sequence[str] | None = None) -> list[Path]:
+    """Delete the temporary files and staging folders that killed writers left: in `folder` and below
+    it, or only those of the files `names` in `folder`. Call it holding the lock of what it cleans, so
+    that no live writer's file is among them."""
+    folder = Path(folder)
+    if names is None:
+        stale = sorted(folder.rglob(f".*{PARTIAL_SUFFIX}"))
+    else:
+        stale = sorted(p for name in names for p in folder.glob(f".{name}.*{PARTIAL_SUFFIX}"))
     for path in stale:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)

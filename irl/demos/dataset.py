@@ -24,7 +24,7 @@ import pandas as pd
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
-from sumo_net.files import PARTIAL_SUFFIX, atomic_write, locked
+from sumo_net.files import atomic_write, locked, remove_partials
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
 
@@ -183,9 +183,7 @@ def append(path: str | Path, new: DemoSet) -> DemoSet:
     """
     path = Path(path)
     with locked(path, wait=True, what="demonstration set"):
-        for name in (path.name, sidecar_path(path).name):
-            for stale in path.parent.glob(f".{name}.*{PARTIAL_SUFFIX}"):
-                stale.unlink(missing_ok=True)
+        remove_partials(path.parent, [path.name, sidecar_path(path).name])
         combined = DemoSet.load(path).extend(new) if path.exists() else new
         combined.save(path)
     return combined
@@ -201,11 +199,11 @@ def check_recorded_scenario(path: Path, meta: dict[str, Any]) -> str | None:
         scenario = Scenario.load(folder)
     except InputError as error:
         raise DemoError(f"{path}: its scenario {folder} cannot be loaded ({error})") from None
-    recorded = meta.get("scenario_hash")
-    if recorded and recorded != scenario.files_hash():
+    recorded, now = meta.get("scenario_hash"), scenario.files_hash()
+    if recorded and recorded != now:
         raise DemoError(
             f"{path}: its scenario {folder} changed since the set was recorded (files hash "
-            f"{scenario.files_hash()[:12]}, recorded {str(recorded)[:12]}): record the set again"
+            f"{now[:12]}, recorded {str(recorded)[:12]}): record the set again"
         )
     return str(scenario.folder)
 
