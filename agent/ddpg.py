@@ -12,7 +12,7 @@ learning has started (the paper's "online updates", one trajectory per episode):
 
 Eq. 7 as printed bootstraps from Q′(s_{t+1}, a_t), a typo for Q′(s_{t+1}, μ′(s_{t+1}))
 (docs/design.md). With n = 1 the target is the paper's. The reward comes from
-`irl.reward.WeightedReward`: its terminal reward holds the absorbing tail γ/(1 − γ) ωᵀϕ_abs
+`irl.reward.WeightedReward`: its terminal reward holds the terminal tail γ ωᵀϕ(s_T) + γ²/(1 − γ) ωᵀϕ_abs
 (docs/design.md), so the bootstrap is zeroed at `terminated` (at rest, or past the line) and kept at
 `truncated` (the time limit).
 

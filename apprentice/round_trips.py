@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from agent.ddpg import DDPGConfig, train_ddpg
+from agent.planner import plan
 from agent.reinforce import ReinforceConfig, train_reinforce
 from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
@@ -126,9 +127,11 @@ def within_style_scale(variances: list[pd.Series]) -> pd.Series:
     return pooled.replace(0.0, 1.0)
 
 
-LEARNERS = ("reinforce", "ddpg")
-"""The behaviour round trip's learners: REINFORCE from θ_E, and DDPG from scratch (the real test of
-a reward: optimised from nothing, does it drive like the demonstrations?)."""
+LEARNERS = ("reinforce", "ddpg", "optimum")
+"""The behaviour round trip's learners: REINFORCE from θ_E, DDPG from scratch (the real test of a
+reward: optimised from nothing, does it drive like the demonstrations?), and the reward's exact
+optimum on the road (`agent.planner`), which tells a reward that is wrong from a learner that falls
+short of it."""
 GRID_KMH = tuple(range(30, 71, 5))
 """Start speeds (km/h) of the greedy drives whose style metrics are compared."""
 
@@ -155,9 +158,9 @@ def style_round_trip(
     features: str = "smooth",
 ) -> StyleTrip:
     """demos → θ_E → GIRL on reward `features` (rollouts of θ_E, a baseline per start; `objective` of
-    `irl.girl.reward_weights`) → REINFORCE from θ_E and DDPG from scratch (`budgets`: their
-    iterations and episodes at most), each driven greedily from `GRID_KMH` and from the good
-    demonstrations' own starts."""
+    `irl.girl.reward_weights`) → REINFORCE from θ_E, DDPG from scratch (`budgets`: their iterations
+    and episodes at most) and the exact optimum, each driven greedily from `GRID_KMH` and from the
+    good demonstrations' own starts."""
     iterations, ddpg_episodes = budgets
     demos, good = make_demos(pool, style, 150, seed)
     expert = fit_expert(demos, "good").policy
@@ -173,9 +176,10 @@ def style_round_trip(
         DDPGConfig(gamma=GIRL_GAMMA, max_episodes=ddpg_episodes, seed=seed), reward,
         out / f"behaviour_{style}_ddpg", progress=False,
     ).policy  # fmt: skip
+    optimum = plan(reward, GIRL_GAMMA, Scenario.load(DEFAULT_SCENARIO))
     grid = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate(GRID_KMH)]
     starts = [Case(float(t["v"][0]), seed=i) for i, t in enumerate(good)]
-    policies = {"reinforce": reinforce.greedy(), "ddpg": ddpg}
+    policies = {"reinforce": reinforce.greedy(), "ddpg": ddpg, "optimum": optimum}
     returns = {"demonstrations": _mean_return(reward, good)}
     learned = {}
     for name, policy in policies.items():

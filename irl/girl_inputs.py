@@ -59,7 +59,7 @@ def episode_rows(trajectory: Trajectory) -> dict[str, np.ndarray]:
 
 
 def inputs_from_episodes(
-    episodes: Sequence,
+    episodes: Sequence[Trajectory],
     policy: LinearGaussianPolicy,
     feature_set: str,
     config: RewardConfig = DEFAULT_CONFIG,
@@ -67,16 +67,12 @@ def inputs_from_episodes(
 ) -> GirlInputs:
     """Scores ∇θ log π_θ(pedal | s) (σ fixed) and reward features (+ tail) of each episode, padded.
 
-    `episodes`: demonstration rows of one episode each (DataFrames), or rollout Trajectories.
+    `episodes`: Trajectories: rollouts, or demonstrations (`DemoSet.trajectories`).
     """
     scores, features = [], []
     for episode in episodes:
-        if isinstance(episode, Trajectory):
-            features.append(episode_features(feature_set, episode, None, None, gamma, config))
-            episode = episode_rows(episode)
-        else:
-            features.append(episode_features(feature_set, episode, None, None, gamma, config))
-        scores.append(policy.scores(episode))
+        features.append(episode_features(feature_set, episode, gamma, config))
+        scores.append(policy.scores(episode_rows(episode)))
     padded_scores, mask = pad(scores)
     padded_features, _ = pad(features)
     return GirlInputs(padded_scores, padded_features, mask)
@@ -110,7 +106,7 @@ def girl_inputs(
     """GIRL's arrays from the demonstrations themselves or from fresh rollouts of the stochastic π_θE
     (`episodes` of them, see `rollout_cases`)."""
     if source == "demos":
-        return inputs_from_episodes(list(demos.episodes()), policy, feature_set, config, gamma)
+        return inputs_from_episodes(demos.trajectories(), policy, feature_set, config, gamma)
     if source != "rollouts":
         raise ValueError(f"source must be one of {SOURCES}")
     if pool is None:

@@ -4,10 +4,10 @@
 env: `RewardFeatures` reports each step's unweighted features ϕ(s_k) as a named dict in
 `info["reward_features"]` (highway-env's pattern: the terms go out by name, the weights are applied in
 one place), and `WeightedReward` (DDPG, Stable-Baselines3) turns them into r = ωᵀϕ(s_k). The features
-of step k are those of s_k, the state the action was taken in. On the terminal step the absorbing tail
-γ/(1 − γ) ϕ_abs is added (and reported alone as `info["tail"]`), so algorithms that zero the value at
-`terminated` still see it; a truncated step gets none. Per step the maths is plain Python floats
-(`features_of_state`), never numpy on 1-element arrays.
+of step k are those of s_k, the state the action was taken in. On the terminal step the tail
+γ ϕ(s_T) + γ²/(1 − γ) ϕ_abs is added (and reported alone as `info["tail"]`), so algorithms that zero
+the value at `terminated` still see it; a truncated step gets none. Per step the maths is plain
+Python floats (`features_of_state`), never numpy on 1-element arrays.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class Reward:
 
     def episode_features(self, trajectory: Trajectory, gamma: float) -> np.ndarray:
         """(T, 3) features of each action step, the tail in the last row."""
-        return episode_features(self.feature_set, trajectory, None, None, gamma, self.config)
+        return episode_features(self.feature_set, trajectory, gamma, self.config)
 
     def rewards(self, trajectory: Trajectory, gamma: float) -> np.ndarray:
         """(T,) r_k = ωᵀϕ(s_k), the last with the tail."""
@@ -123,7 +123,7 @@ class RewardFeatures(gym.Wrapper):
         values = features_of_state(self.feature_set, v, a, d_stop, v_lim, self.config)
         if terminated:
             tail = tail_features(
-                self.feature_set, info["outcome"], info["d_final"], self.gamma, self.config
+                self.feature_set, info["outcome"], info["state"], self.gamma, self.config
             ).tolist()
             info["tail"] = dict(zip(FEATURE_NAMES, tail, strict=True))
             values = tuple(x + t for x, t in zip(values, tail, strict=True))

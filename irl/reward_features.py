@@ -13,9 +13,10 @@ stop in front of the sign (`stop`, ϕ1), keep to the limit (`speed`, ϕ2), drive
   expert is closer to stationary (`bench/feature_screen.md`).
 
 Features are computed from the state s_k in which the action was taken (docs/design.md's data rows). The
-terminal state is absorbing (docs/design.md, "Episodes, the absorbing terminal state, and success"): its
-features for the rest of time, γ/(1 − γ) · ϕ_abs, are added to the last step's (`tail_features`), and
-`episode_features` is what GIRL and RL returns use.
+terminal state s_T counts once with its own features (so the last braking step enters ϕ3), and is then
+absorbing (docs/design.md, "Episodes, the absorbing terminal state, and success"): γ ϕ(s_T) + γ²/(1 − γ)
+· ϕ_abs is added to the last step's features (`tail_features`), and `episode_features` is what GIRL and
+RL returns use.
 
 One formula serves floats (the env's per-step hot path, `features_of_state`) and numpy arrays (steps,
 episodes, batches, `reward_features`): the maths is written once, with `math`/numpy chosen by the
@@ -218,75 +219,59 @@ def reward_features(name: str, states: Any, config: RewardConfig = DEFAULT_CONFI
 def tail_features_batch(
     name: str,
     outcomes: Sequence[str] | np.ndarray,
-    d_finals: Sequence[float] | np.ndarray,
+    final_states: Any,
     gamma: float,
     config: RewardConfig = DEFAULT_CONFIG,
 ) -> np.ndarray:
-    """The absorbing tail γ/(1 − γ) · ϕ_abs of N episodes, (N, 3), from outcomes (N,) and d_finals (N,).
+    """The terminal tail of N episodes, (N, 3): what s_T, s_T+1, … add after the last action step.
 
-    docs/design.md's rule, the one used by every return, gradient, GIRL estimate and RL target:
-    `stopped` → ϕ_abs = ϕ(v = 0, d_stop = d_final, a = 0) (at rest only ϕ1 can be ≠ 0);
-    `ran_stop` → ϕ_abs = (−1, 0, 0); `timeout` → no tail (a truncated episode is bootstrapped as usual).
-    d_finals: the last distance to the stop line (m), used for `stopped` only.
+    `final_states`: the N terminal states s_T (anything `state_columns` takes: v m/s, a m/s² of the last
+    action, d_stop m, v_lim m/s). docs/design.md's rule, the one used by every return, gradient, GIRL
+    estimate and RL target: the terminal state counts once with its own features, its last braking
+    included, and then the absorbing state forever,
+
+        tail = γ ϕ(s_T) + γ²/(1 − γ) · ϕ_abs,
+        `stopped` → ϕ_abs = ϕ(v = 0, a = 0, d_stop = d_T) (at rest only ϕ1 can be ≠ 0);
+        `ran_stop` → ϕ_abs = (−1, 0, 0); `timeout` → no tail (a truncated episode is bootstrapped).
     """
     if not 0.0 < gamma < 1.0:
         raise ValueError(f"gamma must be in (0, 1), got {gamma}")
     outcomes = np.asarray(outcomes, dtype=str)
-    d_finals = np.asarray(d_finals, dtype=np.float64)
-    if outcomes.shape != d_finals.shape or outcomes.ndim != 1:
-        raise ValueError(f"outcomes {outcomes.shape} and d_finals {d_finals.shape} must be (N,) alike")
+    v, a, d_final, v_lim = state_columns(final_states)
+    if outcomes.ndim != 1 or outcomes.shape != d_final.shape:
+        raise ValueError(f"outcomes {outcomes.shape} and final states {d_final.shape} must match")
     unknown = sorted(set(outcomes.tolist()) - set(OUTCOMES))
     if unknown:
         raise ValueError(f"unknown outcome(s) {', '.join(map(repr, unknown))} (expected {OUTCOMES})")
-    zeros = np.zeros_like(d_finals)
-    at_rest = reward_features(  # any positive v_lim: ϕ2 = ϕ3 = 0 at v = 0, a = 0 in both sets
-        name, {"v": zeros, "a": zeros, "d_stop": d_finals, "v_lim": zeros + 1.0}, config
+    terminal = reward_features(name, {"v": v, "a": a, "d_stop": d_final, "v_lim": v_lim}, config)
+    zeros = np.zeros_like(d_final)
+    at_rest = reward_features(  # any positive v_lim: ϕ2 = ϕ3 = 0 at v = 0, a = 0 in every set
+        name, {"v": zeros, "a": zeros, "d_stop": d_final, "v_lim": zeros + 1.0}, config
     )
-    phi_abs = np.where(
-        (outcomes == "stopped")[:, None],
-        at_rest,
-        np.where((outcomes == "ran_stop")[:, None], np.array(RAN_STOP_FEATURES), 0.0),
-    )
-    return gamma / (1.0 - gamma) * phi_abs  # docs/design.md: tail = γ/(1 − γ) · ϕ_abs
+    phi_abs = np.where((outcomes == "stopped")[:, None], at_rest, np.array(RAN_STOP_FEATURES))
+    tail = gamma * terminal + gamma**2 / (1.0 - gamma) * phi_abs  # docs/design.md's tail
+    return np.where((outcomes == "timeout")[:, None], 0.0, tail)
 
 
 def tail_features(
-    name: str, outcome: str, d_final: float, gamma: float, config: RewardConfig = DEFAULT_CONFIG
+    name: str, outcome: str, final_state: Any, gamma: float, config: RewardConfig = DEFAULT_CONFIG
 ) -> np.ndarray:
-    """The absorbing tail of one episode, (3,): `tail_features_batch` for N = 1 (the same rule)."""
-    return tail_features_batch(name, [outcome], [d_final], gamma, config)[0]
+    """The tail of one episode, (3,): `tail_features_batch` for N = 1 (the same rule). `final_state`
+    is s_T: a mapping of `STATE_FIELDS` (the env's `info["state"]`), or what `state_columns` takes."""
+    return tail_features_batch(name, [outcome], final_state, gamma, config)[0]
 
 
 def episode_features(
-    name: str,
-    episode: Trajectory | Any,
-    outcome: str | None,
-    d_final: float | None,
-    gamma: float,
-    config: RewardConfig = DEFAULT_CONFIG,
+    name: str, episode: Trajectory, gamma: float, config: RewardConfig = DEFAULT_CONFIG
 ) -> np.ndarray:
-    """Features of one episode's T action steps, (T, 3), with the absorbing tail added to the last row.
+    """Features of one episode's T action steps, (T, 3), with the terminal tail added to the last row.
 
     Row k is ϕ(s_k) for the state the k-th action was taken in (docs/design.md's data rows); the last row
-    also holds γ/(1 − γ) · ϕ_abs (`tail_features`), so Σ_k γ^k row_k is the episode's discounted
-    feature sum including the absorbing state s_T, s_T+1, … (what GIRL and RL returns use).
-
-    `episode` is a `Trajectory` (its T + 1 states: the terminal one is dropped), or one episode's
-    demonstration rows (a DataFrame, one row per action; the terminal state has no row) or mapping of
-    columns. `outcome` and `d_final` (m) default (None) to the trajectory's or the rows' per-episode
-    columns.
+    also holds `tail_features` of the terminal state s_T (the trajectory's last state), so Σ_k γ^k row_k
+    is the episode's discounted feature sum including s_T, s_T+1, … (what GIRL and RL returns use).
     """
-    if isinstance(episode, Trajectory):
-        features = reward_features(name, episode.states[:-1], config)
-        outcome = episode.outcome if outcome is None else outcome
-        d_final = episode.d_final if d_final is None else d_final
-    else:
-        features = reward_features(name, episode, config)
-        if "episode" in episode and len(np.unique(np.asarray(episode["episode"]))) > 1:
-            raise ValueError("episode_features takes one episode's rows; group a DemoSet by episode")
-        outcome = str(np.asarray(episode["outcome"])[0]) if outcome is None else outcome
-        d_final = float(np.asarray(episode["d_final"])[0]) if d_final is None else d_final
+    features = reward_features(name, episode.states[:-1], config)
     if len(features) == 0:
         raise ValueError("an episode needs at least one action step")
-    features[-1] += tail_features(name, outcome, d_final, gamma, config)
+    features[-1] += tail_features(name, episode.outcome, episode.states[-1:], gamma, config)
     return features

@@ -46,7 +46,6 @@ from apprentice.evaluation.results import (
 )
 from apprentice.pipeline import Run
 from irl.reward import Reward
-from sumo_net.dynamics import VehicleParams
 from sumo_net.env import StopSignEnv
 from sumo_net.files import write_json
 from sumo_net.rollout import Case, RolloutPool, run_episode
@@ -151,7 +150,6 @@ def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
     demos.csv.
     """
     from irl.demos.dataset import DemoSet, episode_trajectory
-    from sumo_net.dynamics import Dynamics
 
     path = run.path("demos.csv")
     if not path.is_file():
@@ -164,9 +162,7 @@ def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
     chosen = good.iloc[np.unique(np.linspace(0, len(good) - 1, min(STYLE_CASES, len(good))).round())]
     scenario = demos.meta.get("scenario", "")
     scenario = scenario if scenario and Path(scenario).is_dir() else run.scenario
-    dynamics = (
-        Dynamics(VehicleParams(**demos.meta["vehicle"])) if "vehicle" in demos.meta else Dynamics()
-    )
+    dynamics = demos.dynamics
     rows = demos.rows.groupby("episode")
     cases, trajectories = [], []
     for episode, v0, seed in chosen[["episode", "initial_speed", "seed"]].itertuples(index=False):

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from sumo_net.dynamics import Dynamics
+from sumo_net.dynamics import Dynamics, VehicleParams
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, locked, remove_partials
@@ -82,6 +82,17 @@ class DemoSet:
         """Each episode's rows, in episode order."""
         for _, group in self.rows.groupby("episode", sort=True):
             yield group
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """The recorded vehicle's dynamics (the sidecar's `vehicle`; the default car without one)."""
+        vehicle = self.meta.get("vehicle")
+        return Dynamics(VehicleParams(**vehicle)) if vehicle else Dynamics()
+
+    def trajectories(self) -> list[Trajectory]:
+        """Each episode as a Trajectory (`episode_trajectory`: its terminal state rebuilt), in order."""
+        dynamics = self.dynamics
+        return [episode_trajectory(rows, dynamics, self.step_length) for rows in self.episodes()]
 
     def episode_table(self) -> pd.DataFrame:
         """One row per episode: the per-episode columns and the number of steps."""

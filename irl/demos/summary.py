@@ -10,8 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from irl.demos.dataset import DemoSet, episode_trajectory
-from sumo_net.dynamics import Dynamics, VehicleParams
+from irl.demos.dataset import DemoSet
 from sumo_net.files import save_figure
 from sumo_net.metrics import HALF_G, peak_braking
 from sumo_net.trajectory import success
@@ -20,12 +19,8 @@ from sumo_net.trajectory import success
 def episode_metrics(demos: DemoSet) -> pd.DataFrame:
     """One row per episode: its per-episode columns, `sumo_net.success` with its parts (the peak
     overspeed is success's: once settled, `sumo_net.metrics.peak_overspeed`) and the peak braking."""
-    dynamics = (
-        Dynamics(VehicleParams(**demos.meta["vehicle"])) if "vehicle" in demos.meta else Dynamics()
-    )
     records = []
-    for rows in demos.episodes():
-        trajectory = episode_trajectory(rows, dynamics, demos.step_length)
+    for rows, trajectory in zip(demos.episodes(), demos.trajectories(), strict=True):
         verdict = success(trajectory)
         records.append(
             {

@@ -19,7 +19,8 @@ def test_validate_runs_end_to_end_and_writes_its_tables(tmp_path):
     text = (tmp_path / "validate.md").read_text()
     assert "Reward round trip" in text and "closest_expert" in text
     behaviour = pd.read_csv(tmp_path / "behaviour_round_trip.csv")
-    assert sorted(behaviour["learner"].unique()) == ["ddpg", "reinforce"] and len(behaviour) == 6
+    assert sorted(behaviour["learner"].unique()) == ["ddpg", "optimum", "reinforce"]
+    assert len(behaviour) == 9
     assert behaviour[["return_demonstrations", "return_policy"]].notna().all().all()
 
 

@@ -150,45 +150,52 @@ def test_at_rest_only_the_stop_feature_is_nonzero(name):
         assert speed == 0.0 and comfort == 0.0
 
 
+def final(v: float, a: float, d_stop: float, v_lim: float = V_LIM) -> dict[str, float]:
+    """A terminal state s_T as the env's `info["state"]` reports it (the fields the tail reads)."""
+    return {"v": v, "a": a, "d_stop": d_stop, "v_lim": v_lim}
+
+
 @pytest.mark.parametrize("name", FEATURE_SETS)
 def test_tail_by_outcome(name):
     c = DEFAULT_CONFIG
-    np.testing.assert_array_equal(tail_features(name, "stopped", c.d_star, GAMMA), [0.0, 0.0, 0.0])
-    short = (math.exp(-0.5 * ((30.0 - c.d_star) / c.sigma_d) ** 2) - 1.0) * SCALE
-    np.testing.assert_allclose(tail_features(name, "stopped", 30.0, GAMMA), [short, 0.0, 0.0])
-    np.testing.assert_allclose(tail_features(name, "ran_stop", -0.4, GAMMA), [-SCALE, 0.0, 0.0])
-    np.testing.assert_array_equal(tail_features(name, "timeout", 55.0, GAMMA), [0.0, 0.0, 0.0])
+    rest = final(0.0, 0.0, c.d_star)
+    np.testing.assert_array_equal(tail_features(name, "stopped", rest, GAMMA), [0.0, 0.0, 0.0])
+    short = math.exp(-0.5 * ((30.0 - c.d_star) / c.sigma_d) ** 2) - 1.0
+    braking = final(0.05, -2.0, 30.0)  # the last step brakes at 2 m/s²: it counts once, in s_T
+    expected = GAMMA * np.array(phi(name, 0.05, -2.0, 30.0)) + GAMMA * SCALE * np.array([short, 0, 0])
+    np.testing.assert_allclose(tail_features(name, "stopped", braking, GAMMA), expected)
+    assert tail_features(name, "stopped", braking, GAMMA)[2] < 0.0 or name == "paper"
+    ran = final(8.0, 1.0, -0.4)
+    expected = GAMMA * np.array(phi(name, 8.0, 1.0, -0.4)) + GAMMA * SCALE * np.array([-1.0, 0, 0])
+    np.testing.assert_allclose(tail_features(name, "ran_stop", ran, GAMMA), expected)
+    np.testing.assert_array_equal(tail_features(name, "timeout", final(9.0, 0.0, 55.0), GAMMA), 0.0)
     outcomes = ["stopped", "ran_stop", "timeout", "stopped"]
-    d_finals = [30.0, -0.4, 55.0, c.d_star]
-    batch = tail_features_batch(name, outcomes, d_finals, GAMMA)
-    single = [tail_features(name, o, d, GAMMA) for o, d in zip(outcomes, d_finals, strict=True)]
-    np.testing.assert_array_equal(batch, np.array(single))
+    states = [braking, ran, final(9.0, 0.0, 55.0), rest]
+    columns = {k: [s[k] for s in states] for k in rest}
+    batch = tail_features_batch(name, outcomes, columns, GAMMA)
+    single = [tail_features(name, o, s, GAMMA) for o, s in zip(outcomes, states, strict=True)]
+    np.testing.assert_allclose(batch, np.array(single), rtol=1e-15)
 
 
 def test_tail_rejects_unknown_outcomes_and_bad_gamma():
     with pytest.raises(ValueError, match="unknown outcome"):
-        tail_features("paper", "crashed", 0.0, GAMMA)
+        tail_features("paper", "crashed", final(0.0, 0.0, 0.0), GAMMA)
     with pytest.raises(ValueError, match="gamma"):
-        tail_features("paper", "stopped", 0.0, 1.0)
+        tail_features("paper", "stopped", final(0.0, 0.0, 0.0), 1.0)
 
 
 @pytest.mark.parametrize("name", FEATURE_SETS)
 def test_episode_features_add_the_tail_to_the_last_row_only(name):
     states = random_states(11, seed=2)
     trajectory = Trajectory(states=states, pedal=np.zeros(10), outcome="stopped", d_final=30.0)
-    features = episode_features(name, trajectory, None, None, GAMMA, DEFAULT_CONFIG)
+    features = episode_features(name, trajectory, GAMMA, DEFAULT_CONFIG)
     plain = reward_features(name, states[:-1])
     assert features.shape == (10, 3)
     np.testing.assert_array_equal(features[:-1], plain[:-1])
-    np.testing.assert_allclose(features[-1], plain[-1] + tail_features(name, "stopped", 30.0, GAMMA))
-    rows = pd.DataFrame(states[:-1], columns=list(STATE_FIELDS)).assign(
-        episode=4, outcome="stopped", d_final=30.0
-    )
-    np.testing.assert_array_equal(episode_features(name, rows, None, None, GAMMA), features)
-    ran = episode_features(name, rows, "ran_stop", -0.2, GAMMA)
-    np.testing.assert_allclose(ran[-1], plain[-1] + [-SCALE, 0.0, 0.0])
-    with pytest.raises(ValueError, match="one episode"):
-        episode_features(name, pd.concat([rows, rows.assign(episode=5)]), None, None, GAMMA)
+    tail = tail_features(name, "stopped", states[-1:], GAMMA)
+    np.testing.assert_allclose(features[-1], plain[-1] + tail)
+    with pytest.raises(ValueError, match="at least one"):
+        episode_features(name, Trajectory(states[:1], np.zeros(0), "stopped", 30.0), GAMMA)
 
 
 # -- the wrapper on the real env ----------------------------------------------------------------
@@ -221,13 +228,16 @@ def test_wrapper_reports_the_features_of_each_step_and_the_tail_at_the_end():
                 if outcome == "stopped":
                     assert trajectory.d_final > 300.0  # a full brake from 60 km/h stops far short
                 reported = np.array([[i["reward_features"][f] for f in FEATURE_NAMES] for i in infos])
-                expected = episode_features(name, trajectory, None, None, gamma, DEFAULT_CONFIG)
+                expected = episode_features(name, trajectory, gamma, DEFAULT_CONFIG)
                 np.testing.assert_allclose(reported, expected, rtol=1e-12, atol=1e-12)
                 plain = reward_features(name, trajectory.states[:-1])
                 np.testing.assert_allclose(reported[:-1], plain[:-1], rtol=1e-12, atol=1e-12)
-                tail = tail_features(name, outcome, trajectory.d_final, gamma)
+                tail = tail_features(name, outcome, infos[-1]["state"], gamma)
                 assert [infos[-1]["tail"][f] for f in FEATURE_NAMES] == pytest.approx(tail.tolist())
-                assert tail[0] == pytest.approx(-gamma / (1 - gamma), rel=1e-6) and not tail[1:].any()
+                last = reward_features(name, trajectory.states[-1:])[0]  # s_T, its braking too
+                stop = -1.0 if outcome == "ran_stop" else phi(name, 0.0, 0.0, trajectory.d_final)[0]
+                absorbing = gamma**2 / (1 - gamma) * np.array([stop, 0.0, 0.0])
+                assert tail == pytest.approx(gamma * last + absorbing, rel=1e-9)
                 assert all("tail" not in i for i in infos[:-1])
                 assert all(r == 0.0 for r in rewards)
     finally:

@@ -1,0 +1,62 @@
+"""The planner: the exact optimum of a reward on one road, checked against real SUMO episodes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agent.planner import PlannerGrid, grid_lookup, limits_by_distance, plan
+from irl.reward import Reward
+from sumo_net import Case, RolloutPool, success
+from sumo_net.env import DEFAULT_SCENARIO
+from sumo_net.scenario import Scenario
+
+GAMMA = 0.995
+COARSE = PlannerGrid(d_step=2.0, v_step=0.5)
+"""A grid 4× coarser than the default, to keep the test fast."""
+REWARD = Reward(np.array([0.1, 0.01, 0.89]), "smooth")
+
+
+@pytest.fixture(scope="module")
+def planned():
+    return plan(REWARD, GAMMA, Scenario.load(DEFAULT_SCENARIO), COARSE)
+
+
+@pytest.fixture(scope="module")
+def episodes(planned):
+    with RolloutPool(workers=1) as pool:
+        cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate((30, 60))]
+        return pool.run(planned, cases), pool.run(_constant_brake, cases)
+
+
+def _constant_brake(obs: np.ndarray, rng: np.random.Generator) -> float:
+    """Cruise, then the constant brake that stops 2 m before the line (a hand-made driver)."""
+    v, d_stop = float(obs[0]), float(obs[2])
+    needed = v * v / (2.0 * max(d_stop - 2.0, 0.1))
+    return 0.09 if needed < 1.5 else -min(needed / 9.81, 1.0)
+
+
+def test_the_planned_driver_stops_and_beats_a_hand_made_one(episodes):
+    planned, hand_made = episodes
+    for mine, theirs in zip(planned, hand_made, strict=True):
+        assert mine.outcome == "stopped" and success(mine).success
+        assert REWARD.discounted_return(mine, GAMMA) > REWARD.discounted_return(theirs, GAMMA)
+
+
+def test_the_planned_value_is_the_return_sumo_gives(planned, episodes):
+    """H at the start plus ωᵀϕ(s_0) is the planner's value; the real episode's return must match it
+    (the dynamics model is SUMO's Euler step), up to the grid's resolution."""
+    for trajectory in episodes[0]:
+        v0, d0 = trajectory.states[0, 1], trajectory.states[0, 3]
+        lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE)
+        predicted = float((planned.h.ravel()[lookup.index] * lookup.weight).sum())
+        predicted += float(REWARD.rewards(trajectory, GAMMA)[0])
+        actual = REWARD.discounted_return(trajectory, GAMMA)
+        assert predicted == pytest.approx(actual, rel=0.02, abs=0.05)
+
+
+def test_limits_by_distance_follow_the_scenario():
+    scenario = Scenario.load(DEFAULT_SCENARIO)
+    d = np.array([0.0, 100.0, scenario.stop.position])
+    expected = [scenario.limit_at(scenario.stop.position - x) for x in d]
+    np.testing.assert_allclose(limits_by_distance(scenario, d), expected)
