@@ -46,6 +46,12 @@ POSITION_TOLERANCE = 0.01
 CROSS_ROAD_LENGTH = 50.0
 """Length (m) of each arm of the crossing road at the stop junction."""
 
+STOP_TYPES = ("priority_stop", "allway_stop")
+"""Junction types of a stop that `build_scenario` makes (link state s and w)."""
+
+STOP_CLEARANCE = 1.0
+"""Least distance (m) between a limit change and the stop junction: netconvert cannot place both."""
+
 BUILD_MARKER = ".apprentice-scenario"
 """Written by `build_scenario` into every folder it makes: `force` replaces only a folder holding it."""
 
@@ -82,11 +88,13 @@ class RoadLayout:
             raise InputError("--limit positions must increase")
         if any(p >= self.approach + self.after for p in positions):
             raise InputError("every --limit position must lie on the road (before its end)")
-        if any(abs(p - self.approach) < 1.0 for p in positions[1:]):
-            raise InputError("a --limit change cannot sit on the stop junction (within 1 m)")
+        if any(abs(p - self.approach) < STOP_CLEARANCE for p in positions[1:]):
+            raise InputError(
+                f"a --limit change cannot sit on the stop junction (within {STOP_CLEARANCE:g} m)"
+            )
         if any(not (s > 0 and math.isfinite(s)) for _, s in self.limits):
             raise InputError("speed limits must be positive")
-        if self.stop_type not in ("priority_stop", "allway_stop"):
+        if self.stop_type not in STOP_TYPES:
             raise InputError("stop_type must be priority_stop or allway_stop")
 
 

@@ -1,5 +1,5 @@
-"""`apprentice scenario build|check`: write a stop-sign road with netconvert (or rebuild an edited one),
-and print what a scenario holds."""
+"""`apprentice scenario build|check|sample`: write a stop-sign road with netconvert (or rebuild an edited
+one), print what a scenario holds, and build a family of roads sampled from a spec file."""
 
 from __future__ import annotations
 
@@ -81,8 +81,30 @@ def _scenario_check(args: argparse.Namespace) -> None:
         _print_scenario(scenario)
 
 
+def _scenario_sample(args: argparse.Namespace) -> None:
+    from sumo_net.family import FamilySpec
+    from sumo_net.family_folder import MANIFEST, write_family
+    from sumo_net.road_cache import DEFAULT_CACHE
+
+    if args.workers < 1:
+        raise InputError(f"scenario sample: --workers must be at least 1, got {args.workers}")
+    spec = FamilySpec.load(args.family)
+    cache = args.cache or DEFAULT_CACHE
+    manifest = write_family(
+        spec, args.n, args.seed, args.out, cache, args.workers, args.force, progress="roads"
+    )
+    print(f"sampled {args.n} roads of {args.family} (seed {args.seed}) into {args.out}")
+    for road in manifest["roads"]:
+        limits = " → ".join(f"{kmh:g}@{at:g}" for at, kmh in road["limits"])
+        print(
+            f"  {road['folder']}  {road['stop_type']:13s} approach {road['approach_m']:7.2f} m  "
+            f"after {road['after_m']:6.2f} m  limits km/h@m {limits}"
+        )
+    print(f"  record: {Path(args.out) / MANIFEST}; built roads cached in {cache}")
+
+
 def add_commands(commands: argparse._SubParsersAction) -> None:
-    """Register `scenario build` and `scenario check` on the top-level sub-parsers."""
+    """Register `scenario build`, `check` and `sample` on the top-level sub-parsers."""
     scenario = commands.add_parser("scenario", help="build and check SUMO scenarios")
     scenario_commands = scenario.add_subparsers(dest="action", required=True)
     build = scenario_commands.add_parser(
@@ -104,3 +126,17 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     check.add_argument("path", type=Path, help="scenario folder or .sumocfg")
     check.add_argument("--json", action="store_true", help="print JSON")
     check.set_defaults(run=_scenario_check)
+    sample = scenario_commands.add_parser(
+        "sample", help="build N scenario folders drawn from a road family file (cached builds)"
+    )
+    sample.add_argument("family", type=Path, help="the family spec (TOML; see README)")
+    sample.add_argument("--n", type=int, required=True, help="number of roads")
+    sample.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    sample.add_argument("--out", type=Path, required=True, help="the family folder to write")
+    sample.add_argument(
+        "--cache", type=Path,
+        help="built-road cache (default $XDG_CACHE_HOME or ~/.cache, then apprentice-drive/roads)",
+    )  # fmt: skip
+    sample.add_argument("--workers", type=int, default=2, help="parallel netconvert builds")
+    sample.add_argument("--force", action="store_true", help="replace OUT if it holds a family")
+    sample.set_defaults(run=_scenario_sample)
