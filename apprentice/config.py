@@ -42,9 +42,28 @@ class RunSection:
 
 @dataclass(frozen=True)
 class ScenarioSection:
-    """`[scenario]`: a scenario folder ("" = the shipped default road)."""
+    """`[scenario]`: the roads, one of: a scenario folder (`path`; "" = the shipped default road), a
+    list of folders (`paths`), or a road family file (`family`: `n` roads sampled with `seed`; README).
+    `scenario_folders` turns it into the list of folders."""
 
     path: str = ""
+    paths: tuple[str, ...] = ()
+    family: str = ""
+    n: int = 0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        given = [key for key in ("path", "paths", "family") if getattr(self, key)]
+        if len(given) > 1:
+            raise ValueError(f"give one of path, paths and family, not {' and '.join(given)}")
+        if not all(self.paths):
+            raise ValueError("paths must be scenario folders, not empty strings")
+        if self.family and self.n < 1:
+            raise ValueError(f"family needs n, the number of roads (≥ 1), got n = {self.n}")
+        if not self.family and self.n:
+            raise ValueError("n (and seed) go with family")
+        if self.seed < 0:
+            raise ValueError(f"seed must be non-negative, got {self.seed}")
 
 
 @dataclass(frozen=True)
@@ -114,8 +133,9 @@ def section_types() -> dict[str, type]:
 
 PIPELINE_SET = {"reinforce": ("workers", "scenario"), "ddpg": ("scenario",)}
 """Fields the pipeline sets itself (from [run] and [scenario]), not keys of their sections."""
-PLAIN_DEFAULTS = {"reinforce": {}, "ddpg": {}}
-"""The learners' sections start empty: their dataclasses hold the defaults."""
+PLAIN_DEFAULTS = {"reinforce": {}, "ddpg": {}, "scenario": {"path": ""}}
+"""The learners' sections start empty: their dataclasses hold the defaults. `[scenario]` starts with
+`path` alone, so that a config naming one road reads, is copied and fingerprinted as before."""
 
 
 def defaults() -> dict[str, dict[str, Any]]:
@@ -199,3 +219,25 @@ def _scalar_problem(hint: Any, value: Any) -> str | None:
     if hint is str:
         return None if isinstance(value, str) else "expected a string"
     return None
+
+
+def scenario_folders(
+    section: dict[str, Any], cache: str | Path | None = None, workers: int = 2
+) -> list[Path]:
+    """The scenario folders of a checked `[scenario]` section, each loaded once to check it.
+
+    `path` ("" = the shipped road) gives one folder, `paths` those; `family` samples `n` roads with
+    `seed` and builds them through the road cache `cache` (`sumo_net.road_cache.DEFAULT_CACHE` when
+    None): the cache's folders are returned. Relative paths are relative to the current folder.
+    """
+    from sumo_net.env import DEFAULT_SCENARIO
+    from sumo_net.family import FamilySpec
+    from sumo_net.road_cache import DEFAULT_CACHE, cached_roads
+    from sumo_net.scenario import Scenario
+
+    if section.get("family"):
+        roads = FamilySpec.load(section["family"]).sample(section["n"], section.get("seed", 0))
+        layouts = [road.layout for road in roads]
+        return cached_roads(cache or DEFAULT_CACHE, layouts, workers, progress="roads")
+    paths = section.get("paths") or [section.get("path") or DEFAULT_SCENARIO]
+    return [Scenario.load(path).folder for path in paths]

@@ -43,7 +43,10 @@ class Run:
     def scenario(self) -> str:
         from sumo_net.env import DEFAULT_SCENARIO
 
-        return self.config["scenario"]["path"] or str(DEFAULT_SCENARIO)
+        section = self.config["scenario"]
+        if section.get("paths") or section.get("family"):
+            raise InputError("[scenario] paths and family: the pipeline's stages drive one road so far")
+        return section["path"] or str(DEFAULT_SCENARIO)
 
     @property
     def workers(self) -> int:

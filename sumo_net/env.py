@@ -27,7 +27,7 @@ import shutil
 import tempfile
 import weakref
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -92,6 +92,12 @@ class StopSignEnv(gym.Env):
     departure) starts the ego elsewhere on the road. SUMO is reset with
     `simulation.load` and gets `--seed` drawn from this env's generator, so the same seed gives the
     same episode.
+
+    Several roads: `scenario` (the argument, or the option) may be a list of folders, `env.roads`.
+    Each reset then drives `options["road"]` (an index) or one drawn from the reset's generator
+    (before SUMO's seed; a single road draws nothing), reported in `info["road"]`. Every reset loads
+    its road's config into SUMO anyway (`simulation.load`), so a switch costs no more than a reset;
+    the roads' `Scenario`s are read once, at construction.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 10}
@@ -119,7 +125,9 @@ class StopSignEnv(gym.Env):
         high = np.array([100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP], dtype=np.float32)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self._scenarios: dict[Path, Scenario] = {}
-        self.scenario = self._scenario(scenario or DEFAULT_SCENARIO)
+        self.roads = self._roads(scenario)
+        self.road = 0
+        self.scenario = self.roads[0]
         self.dynamics = Dynamics(self.scenario.vehicle)
         self._state: tuple[float, ...] = ()
         self._done = True
@@ -135,6 +143,24 @@ class StopSignEnv(gym.Env):
             self._scenarios[key] = Scenario.load(key)
         return self._scenarios[key]
 
+    def _roads(self, given: str | Path | Sequence[str | Path] | None) -> tuple[Scenario, ...]:
+        """The scenarios of a `scenario` argument or option: one folder (None: the shipped road), or
+        several."""
+        paths = [given or DEFAULT_SCENARIO] if isinstance(given, str | Path | None) else list(given)
+        if not paths:
+            raise InputError("scenario: give at least one scenario folder")
+        return tuple(self._scenario(path) for path in paths)
+
+    def _pick_road(self, given: Any) -> int:
+        """The episode's road: `given` (an index into `roads`), else drawn when there are several."""
+        if given is not None:
+            if isinstance(given, bool) or not isinstance(given, int | np.integer):
+                raise InputError(f"road must be an index into the env's roads, got {given!r}")
+            if not 0 <= given < len(self.roads):
+                raise InputError(f"road {given} is not one of the env's {len(self.roads)} roads")
+            return int(given)
+        return int(self.np_random.integers(len(self.roads))) if len(self.roads) > 1 else 0
+
     # -- gymnasium API -------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -143,7 +169,10 @@ class StopSignEnv(gym.Env):
             raise RuntimeError("reset() on a closed StopSignEnv")
         options = options or {}
         if options.get("scenario") is not None:
-            self.scenario = self._scenario(options["scenario"])
+            self.roads = self._roads(options["scenario"])
+        self.road = self._pick_road(options.get("road"))
+        if self.roads[self.road] is not self.scenario:
+            self.scenario = self.roads[self.road]
             self.dynamics = Dynamics(self.scenario.vehicle)
         v0 = float(options.get("initial_speed", DEFAULT_INITIAL_SPEED))
         v_max = float(self.observation_space.high[0])
@@ -174,7 +203,7 @@ class StopSignEnv(gym.Env):
         self._segment = 0
         self._done = False
         self._state = self._read(0.0, v0, 0.0, position)
-        return self._observation(), {"state": self.state}
+        return self._observation(), {"state": self.state, "road": self.road}
 
     def step(self, action):
         if self._done:

@@ -1,7 +1,7 @@
 """Road families: a TOML file of ranges and choices from which `FamilySpec.sample` draws roads.
 
 A family describes many roads of the paper's kind (`sumo_net.build.RoadLayout`) at once. Every number
-is a fixed value, a range `[low, high]` (drawn uniformly, rounded to `DECIMALS` places) or a choice
+is a fixed value, a range `[low, high]` (drawn uniformly, then rounded: `DECIMALS`) or a choice
 list `{choices = [a, b, ...]}` (drawn uniformly):
 
     approach_m = [250, 500]                        # start → stop line (m)
@@ -38,7 +38,11 @@ from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
 
 DECIMALS = 2
-"""A value drawn from a range is rounded to this many decimals of its unit (0.01 m, 0.01 km/h)."""
+"""A value drawn from a range is rounded to this many decimals of its unit (0.01 m, 0.01 km/h), and
+to `SIGNIFICANT` digits."""
+
+SIGNIFICANT = 6
+"""Significant digits of a drawn value: what the built route file keeps of a vehicle parameter."""
 
 TOP_KEYS = ("description", "approach_m", "after_m", "stop_type", "cross_limit_kmh", "vehicle", "profile")
 PROFILE_KEYS = ("name", "limits_kmh", "changes_at_m")
@@ -58,7 +62,7 @@ class Draw:
             return self.choices[int(rng.integers(len(self.choices)))]
         if self.low == self.high:
             return self.low
-        rounded = round(float(rng.uniform(self.low, self.high)), DECIMALS)
+        rounded = float(f"{round(float(rng.uniform(self.low, self.high)), DECIMALS):.{SIGNIFICANT}g}")
         return min(max(rounded, self.low), self.high)  # rounding keeps the draw inside its range
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from sumo_net import DEFAULT_SCENARIO, Scenario, StopSignEnv
 from sumo_net.build import RoadLayout, build_scenario, parse_limits
+from tests.helpers import SMALL_FAMILY
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,3 +32,11 @@ def env():
     environment = StopSignEnv()
     yield environment
     environment.close()
+
+
+@pytest.fixture(scope="session")
+def small_family(tmp_path_factory) -> Path:
+    """The file of `SMALL_FAMILY`."""
+    path = tmp_path_factory.mktemp("families") / "small.toml"
+    path.write_text(SMALL_FAMILY)
+    return path

@@ -1,5 +1,6 @@
 """Helpers the tests share: a scripted stopping driver, the CLI in a subprocess, an episode on a live
-env, and a small SUMO demonstration set. Fixtures live in `conftest.py`."""
+env, a small SUMO demonstration set, and a small road family with broken variants of it. Fixtures live
+in `conftest.py`."""
 
 from __future__ import annotations
 
@@ -72,3 +73,51 @@ def drive(env: StopSignEnv, policy, seed: int = 0, **options):
         states.append(info["state"])
         if terminated or truncated:
             return states, info
+
+
+SMALL_FAMILY = """\
+approach_m = [120, 160]
+after_m = 40
+stop_type = ["priority_stop", "allway_stop"]
+[vehicle]
+mass = [1200, 1600]
+[[profile]]
+name = "drop"
+limits_kmh = [60, {choices = [30, 40]}]
+changes_at_m = [[50, 90]]
+[[profile]]
+name = "flat"
+limits_kmh = [50]
+"""
+"""A family of short roads (quick to build): a drop or one limit, both stop types, a range of masses."""
+
+
+def _bad(old: str, new: str) -> str:
+    assert old in SMALL_FAMILY
+    return SMALL_FAMILY.replace(old, new)
+
+
+BAD_SPECS = {
+    "malformed TOML": ("approach_m = [120,", "malformed TOML"),
+    "unknown key": (_bad("after_m", "aftr_m = 40\nafter_m"), "'aftr_m'"),
+    "unknown profile key": (_bad('name = "flat"', 'nme = "flat"'), "'nme'"),
+    "unknown vehicle key": (_bad("mass =", "weight ="), "'weight'"),
+    "wrong type": (_bad("after_m = 40", 'after_m = "long"'), "after_m"),
+    "wrong type in a list": (_bad("limits_kmh = [50]", 'limits_kmh = ["50"]'), "limits_kmh[0]"),
+    "min > max": (_bad("[120, 160]", "[160, 120]"), "approach_m: impossible range"),
+    "a range of three": (_bad("[120, 160]", "[120, 140, 160]"), "approach_m"),
+    "negative length": (_bad("after_m = 40", "after_m = -5"), "after_m: must be positive"),
+    "non-positive limit": (_bad("limits_kmh = [50]", "limits_kmh = [0]"), "limits_kmh[0]"),
+    "empty choices": (_bad("{choices = [30, 40]}", "{choices = []}"), "limits_kmh[1]"),
+    "change beyond the stop": (_bad("[[50, 90]]", "[[50, 130]]"), "changes_at_m[0]: can reach 130"),
+    "overlapping changes": (
+        _bad("[60, {choices = [30, 40]}]", "[60, 40, 30]").replace(
+            "[[50, 90]]", "[[50, 90], [80, 100]]"
+        ),
+        "changes_at_m[1]",
+    ),
+    "a change without position": (_bad("[[50, 90]]", "[]"), "changes_at_m: needs one position"),
+    "unknown stop type": (_bad('"allway_stop"]', '"yield"]'), "stop_type: 'yield'"),
+    "no profile": (SMALL_FAMILY.split("[[profile]]")[0], "missing key 'profile'"),
+}
+"""Broken variants of SMALL_FAMILY, one per class of bad input: (file text, what the error must say)."""
