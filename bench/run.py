@@ -3,7 +3,8 @@
 First `make train`'s pipeline runs into a temporary run folder (its stage times are the first figures);
 its policies and reward then serve the rest: the env with a constant pedal and with the trained DDPG
 acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, GIRL and the MLE
-fit, REINFORCE against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
+fit, a road family built with netconvert and from its cache (`bench/road_family.py`), REINFORCE
+against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
 when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
 bench/results.md (the tables the README's performance section shows). About 10 minutes on 2 cores.
 
@@ -52,6 +53,8 @@ def scaling_rows(
 
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
     """(measure, value, target) rows of the speed table."""
+    from bench.road_family import rows as road_family_rows
+
     env, pool, drift = results["env"], results["rollout_pool"], results["resets"]
     it, ev, girl = results["reinforce_iteration"], results["evaluation_batch"], results["girl"]
     return [
@@ -87,6 +90,7 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
             f"{girl['girl_bootstrap_100_s']:.2f}",
             "< 10",
         ),
+        *road_family_rows(results["road_family"]),
     ]
 
 
@@ -160,6 +164,7 @@ def main() -> None:
     from agent.actor import DDPGPolicy
     from apprentice.pipeline import DDPG_POLICY
     from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
+    from bench.road_family import family_build_seconds
     from irl.demos.dataset import DemoSet
 
     results: dict[str, Any] = {
@@ -205,6 +210,7 @@ def main() -> None:
             "episodes_speedup": episodes1 / episodes2,
         }
         results["girl"] = girl_timing(DemoSet.load(trained / "demos.csv"))
+        results["road_family"] = family_build_seconds()
         results["convergence"] = [
             convergence(trained, seed, Path(tmp) / f"seed{seed}") for seed in args.seeds
         ]
