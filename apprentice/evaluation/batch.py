@@ -7,13 +7,11 @@ depend on the case's place or on the number of workers).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +42,6 @@ class RoadSpec:
         return RoadLayout(
             self.approach, self.after, self.limits, stop_type=self.stop_type, vehicle=vehicle
         )
-
-    def key(self, vehicle: VehicleParams) -> str:
-        """Hash of the parameters (and the vehicle): the road's folder name in the scenario cache."""
-        data = {"road": asdict(self), "vehicle": vehicle.as_dict()}
-        return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

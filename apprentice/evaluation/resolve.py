@@ -4,27 +4,26 @@ policies.
 Policies: `sumo` (SUMO's driver model in the demonstrator's style preset, without per-episode draws:
 the reference), `expert` (the MLE policy: behaviour cloning), `reinforce`, `ddpg`, or a policy file
 (.npz/.pt); every one acts deterministically. Built roads are cached under
-`runs/<name>/scenarios/<hash of the parameters>/` and built once.
+`runs/<name>/scenarios/<hash of the layout>/` (`sumo_net.road_cache`) and built once.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from apprentice.config import defaults, load_config
 from apprentice.evaluation.batch import EvalCase, RoadSpec
 from apprentice.pipeline import Run, policy_files
 from irl.reward import Reward
-from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError
-from sumo_net.files import write_json
+from sumo_net.road_cache import cached_roads
 from sumo_net.rollout import Policy
 from sumo_net.scenario import Scenario, ScenarioError
 
 SCENARIO_CACHE = "scenarios"
-"""Built scenarios inside a run: `<run>/scenarios/<hash>/`."""
+"""Built scenarios inside a run: `<run>/scenarios/<layout key>/` (a `sumo_net.road_cache`)."""
 BUILTIN_POLICIES = ("sumo", "expert", "reinforce", "ddpg")
 
 
@@ -39,45 +38,32 @@ def load_run(folder: str | Path) -> Run:
 
 
 def prepare_scenarios(run: Run, cases: Sequence[EvalCase]) -> tuple[list[EvalCase], dict[str, str]]:
-    """Build (once, cached in the run) every road the cases need; cases with their scenario folders.
+    """Build (once, cached in the run: `sumo_net.road_cache`) every road the cases need; cases with
+    their scenario folders.
 
     Returns the cases and, by case id, the error of a road that could not be built (such a case is
     recorded as failed; the others run).
     """
     vehicle = Scenario.load(run.scenario).vehicle  # the training road's car drives every road
-    built: dict[str, str] = {}
-    failed: dict[str, str] = {}
+    built: dict[RoadSpec, str] = {}
+    failed: dict[RoadSpec, str] = {}
     errors: dict[str, str] = {}
     prepared = []
     for case in cases:
-        if case.road is None:
+        road = case.road
+        if road is None:
             prepared.append(case)
             continue
-        key = case.road.key(vehicle)
-        if key not in built and key not in failed:
+        if road not in built and road not in failed:
             try:
-                built[key] = str(_cached_scenario(run.path(SCENARIO_CACHE) / key, case.road, vehicle))
+                (folder,) = cached_roads(run.path(SCENARIO_CACHE), [road.layout(vehicle)])
+                built[road] = str(folder)
             except (ScenarioError, OSError) as error:
-                failed[key] = f"{type(error).__name__}: {error}"
-        if key in failed:
-            errors[case.case_id] = failed[key]
-        prepared.append(replace(case, scenario=built.get(key)))
+                failed[road] = f"{type(error).__name__}: {error}"
+        if road in failed:
+            errors[case.case_id] = failed[road]
+        prepared.append(replace(case, scenario=built.get(road)))
     return prepared, errors
-
-
-def _cached_scenario(folder: Path, road: RoadSpec, vehicle: VehicleParams) -> Path:
-    """The road's folder in the cache, built with `build_scenario` unless a loadable one is there."""
-    from sumo_net.build import build_scenario
-
-    if folder.is_dir():
-        try:
-            Scenario.load(folder)
-            return folder
-        except ScenarioError:
-            pass  # a damaged cache entry: build it again
-    build_scenario(folder, road.layout(vehicle), force=True)
-    write_json(folder / "parameters.json", {"road": asdict(road), "vehicle": vehicle.as_dict()})
-    return folder
 
 
 @dataclass(frozen=True)
