@@ -88,6 +88,7 @@ def test_a_damaged_cache_entry_is_rebuilt_and_the_others_are_kept(two_roads):
     original = edges.read_text()
     kept = (folders[1] / "road.net.xml").stat().st_mtime_ns
     edges.write_text(original.replace('speed="', 'speed="1'))  # the net is now stale
+    (cache / ".0123.killed-build.partial").mkdir()  # what a killed build leaves
     again = cached_roads(cache, [r.layout for r in roads])
     assert again == folders and edges.read_text() == original
     assert (folders[1] / "road.net.xml").stat().st_mtime_ns == kept
@@ -129,3 +130,19 @@ def test_one_road_in_a_list_drives_as_the_road_alone(two_roads):
         finally:
             env.close()
     assert np.array_equal(episodes[0], episodes[1]) and not math.isnan(episodes[0].sum())
+
+
+@pytest.mark.slow
+def test_every_road_of_the_example_family_builds_where_it_was_drawn(tmp_path):
+    roads = FamilySpec.load(EXAMPLE).sample(50, seed=0)
+    folders = cached_roads(tmp_path, [r.layout for r in roads], workers=2)
+    for folder, road in zip(folders, roads, strict=True):
+        scenario = Scenario.load(folder)
+        assert scenario.stop.position == pytest.approx(road.layout.approach, abs=0.01)
+        assert scenario.stop.junction_type == road.layout.stop_type
+        limits = road.layout.limits
+        pairs = zip(limits[1:], limits[:-1], strict=True)
+        wanted = [(p, v) for (p, v), (_, before) in pairs if abs(v - before) > 1e-9]
+        assert len(scenario.limit_changes) == len(wanted)
+        for (at, speed), (p, v) in zip(scenario.limit_changes, wanted, strict=True):
+            assert at == pytest.approx(p, abs=0.01) and speed == pytest.approx(v, abs=1e-3)
