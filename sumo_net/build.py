@@ -165,26 +165,36 @@ def ego_vtype(vehicle: VehicleParams, vtype_id: str = EGO_ID) -> ET.Element:
 STYLE_PRESETS: dict[str, tuple[dict[str, str], dict[str, str]]] = {
     "normal": (
         {"accel": "1.8", "decel": "2.5", "tau": "1.2", "speedFactor": "0.98",
+         "jmStoplineGap": "2.0",
          "jmStoplineGapMinor": "2.0"},
         {"accel": "1.4 2.2", "decel": "2.1 2.9", "tau": "1.0 1.4", "speedFactor": "0.96 1.0",
+         "jmStoplineGap": "1.0 3.0",
          "jmStoplineGapMinor": "1.0 3.0"},
     ),
     "aggressive": (
         {"accel": "2.6", "decel": "3.8", "tau": "0.8", "speedFactor": "1.03",
+         "jmStoplineGap": "1.5",
          "jmStoplineGapMinor": "1.5"},
         {"accel": "2.2 3.0", "decel": "3.4 4.2", "tau": "0.6 1.0", "speedFactor": "1.01 1.05",
+         "jmStoplineGap": "1.0 2.5",
          "jmStoplineGapMinor": "1.0 2.5"},
     ),
     "conservative": (
         {"accel": "1.2", "decel": "1.8", "tau": "1.6", "speedFactor": "0.90",
+         "jmStoplineGap": "2.5",
          "jmStoplineGapMinor": "2.5"},
         {"accel": "1.0 1.4", "decel": "1.5 2.1", "tau": "1.4 1.9", "speedFactor": "0.86 0.94",
+         "jmStoplineGap": "1.5 3.0",
          "jmStoplineGapMinor": "1.5 3.0"},
     ),
 }  # fmt: skip
 """Driving styles a built scenario starts with: IDM attributes, and `draw.*` ranges per episode.
 
-Written as vTypes `style_<name>` into the route file, where a person edits them or adds others.
+Written as vTypes `style_<name>` into the route file, where a person edits them or adds others. The
+stop gap is set twice because SUMO reads it by the link's kind (vType docs; changelog 1.22, #15442 and
+#15448): `jmStoplineGapMinor` at a non-priority link, the `priority_stop`'s link state s, and
+`jmStoplineGap` at priority links and, since 1.22, at an `allway_stop` (link state w). Each is drawn over
+the same range; only the one of the road's stop type acts.
 """
 
 STYLE_COMMON = {
