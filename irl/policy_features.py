@@ -6,8 +6,17 @@ feasibility run without them could not pull away from low speeds or stopped far 
 
     a_IDM = a_max [1 − (v/v0)^δ − (s*/s)²],   s* = s0 + v T + v Δv / (2 √(a_max b))
 
-with the stop line as a standing obstacle (gap s = d_stop, closing speed Δv = v). Each feature is
-dimensionless and bounded on the states the car visits, so θ is well scaled.
+with the stop line as a standing obstacle (gap s = d_stop, closing speed Δv = v). They read the road
+ahead as SUMO's IDM does (its `freeSpeed` for an upcoming lane): above the next limit, the place where
+it starts is a standing obstacle too (s = d_lim_next, Δv = v), and within the IDM gap of the next limit
+that limit is the desired speed v0. SUMO drives by the smaller of the two accelerations; the free-road
+term fades by exp(−limit term), so that their sum follows that minimum. The pedal is a share of the drive
+force, which the engine's power caps at P/v above the power speed v_p = P / F_max, so the free-road
+term is scaled by max(v, v_p)/v_p, and holding a speed against drag ∝ v² at power ∝ v³ takes a pedal
+that grows with v³: without these two a linear policy cannot tell cruising at 80 km/h from 50 km/h (a
+hand-drawn road with both fit R² 0.58; bench/policy_features_roads.md).
+
+Each feature is dimensionless and bounded on the states the car visits, so θ is well scaled.
 """
 
 from __future__ import annotations
@@ -22,16 +31,16 @@ from sumo_net.dynamics import G
 
 NAMES = (
     "bias",
-    "speed_ratio",
-    "idm_free",
+    "drag",
+    "idm_free_ahead",
     "idm_stop",
     "stop_deceleration",
     "stop_proximity",
-    "overspeed",
-    "above_next_limit",
+    "overspeed_ahead",
+    "idm_limit",
     "standstill",
 )
-"""The 9 policy features, in order; each is defined in one line in `policy_features`."""
+"""The 9 policy features, in order; each is defined in one line in `_features`."""
 
 
 @dataclass(frozen=True)
@@ -45,13 +54,15 @@ class PolicyFeatureConfig:
     comfort: float = 2.1
     """IDM √(a_max b) (m/s²): the geometric mean of its acceleration and comfortable deceleration."""
     gap_ratio_cap: float = 10.0
-    """Cap of the IDM stop term (s*/s)², which grows without bound at the line."""
+    """Cap of the IDM stop and limit terms (s*/s)², which grow without bound at the line."""
     deceleration_cap: float = 2.0
     """Cap of the kinematic stop deceleration (in g)."""
     distance_scale: float = 100.0
     """Length scale (m) of the proximity terms."""
-    anticipation: float = 200.0
-    """Distance (m) before a change of limit over which the next-limit term fades in (0 beyond)."""
+    power_speed: float = 60000.0 / 5500.0
+    """v_p (m/s): above it the drive force is power-limited, P / v (the shipped car: 60 kW / 5500 N)."""
+    speed_scale: float = 20.0
+    """Speed scale (m/s) of the drag term (v / speed_scale)³."""
     standstill_speed: float = 2.0
     """Speed scale (m/s) of the standstill term."""
 
@@ -70,25 +81,46 @@ class PolicyFeatureConfig:
 DEFAULT_CONFIG = PolicyFeatureConfig()
 
 
+def _desired_gap(v, config: PolicyFeatureConfig):
+    """IDM's desired gap s* (m) to a standing obstacle at speed v (m/s): s0 + v T + v² / (2 √(a b))."""
+    return config.s0 + v * config.headway + v * v / (2.0 * config.comfort)
+
+
 def _features(
-    v, a, d_stop, v_lim, v_lim_next, d_lim_next, config: PolicyFeatureConfig, minimum, maximum, exp
+    v,
+    a,
+    d_stop,
+    v_lim,
+    v_lim_next,
+    d_lim_next,
+    config: PolicyFeatureConfig,
+    minimum,
+    maximum,
+    exp,
+    where,
 ):
     """The 9 features as a list, for floats (math) or arrays (numpy): one formula for both."""
-    ratio = v / v_lim
-    gap = maximum(d_stop, 0.1)
-    desired_gap = config.s0 + v * config.headway + v * v / (2.0 * config.comfort)
+    near_next = (d_lim_next < _desired_gap(v_lim_next, config)) & (v_lim_next < v_lim)
+    v0 = where(near_next, v_lim_next, v_lim)  # the desired speed, reading the road ahead
+    ratio = v / v0
+    above_next = v > v_lim_next
+    limit_gap = maximum(d_lim_next, 0.1)
+    limit_term = where(
+        above_next, minimum((_desired_gap(v, config) / limit_gap) ** 2, config.gap_ratio_cap), 0.0
+    )
+    drive = maximum(v, config.power_speed) / config.power_speed
     stop_room = maximum(d_stop - config.s0, 0.5)
     return [
         1.0 + 0.0 * v,  # bias
-        ratio,  # v / v_lim
-        1.0 - minimum(ratio, 1.0) ** 4,  # IDM free-road term 1 − (v/v0)^δ (δ = 4, v0 = the limit), ≤ v0
-        minimum((desired_gap / gap) ** 2, config.gap_ratio_cap),  # IDM stop term (s*/s)²
+        (v / config.speed_scale) ** 3,  # drag: the pedal that holds v grows with v³
+        (1.0 - minimum(ratio, 1.0) ** 4) * drive * exp(-limit_term),  # IDM free term 1 − (v/v0)^δ, δ = 4
+        minimum((_desired_gap(v, config) / maximum(d_stop, 0.1)) ** 2, config.gap_ratio_cap),  # (s*/s)²
         minimum(v * v / (2.0 * stop_room) / G, config.deceleration_cap),  # v²/(2(d − s0)), in g
         exp(-d_stop / config.distance_scale),  # how near the stop line is
-        maximum(ratio - 1.0, 0.0),  # overspeed share: above the limit
-        maximum(v - v_lim_next, 0.0) / v_lim * maximum(1.0 - d_lim_next / config.anticipation, 0.0),
+        maximum(ratio - 1.0, 0.0),  # overspeed share: above the desired speed v0
+        limit_term,  # IDM term (s*/s)² with the next limit's start as the obstacle, while above it
         exp(-v / config.standstill_speed),  # ≈ 1 near standstill: hold or creep
-    ]  # the 8th: speed above the next limit, fading in over the last `anticipation` m before it
+    ]
 
 
 def policy_features(
@@ -104,7 +136,7 @@ def policy_features(
     arrays = np.broadcast_arrays(
         *(np.asarray(x, dtype=np.float64) for x in (v, a, d_stop, v_lim, v_lim_next, d_lim_next))
     )
-    return np.stack(_features(*arrays, config, np.minimum, np.maximum, np.exp), axis=-1)
+    return np.stack(_features(*arrays, config, np.minimum, np.maximum, np.exp, np.where), axis=-1)
 
 
 def features_from_observations(
@@ -123,4 +155,9 @@ def features_from_rows(rows, config: PolicyFeatureConfig = DEFAULT_CONFIG) -> np
 
 def single_state_features(obs, config: PolicyFeatureConfig = DEFAULT_CONFIG) -> list[float]:
     """φ(s) of one observation in plain floats: the rollout hot loop (numpy on 9 numbers is slower)."""
-    return _features(*(float(x) for x in obs[:6]), config, min, max, math.exp)
+    return _features(*(float(x) for x in obs[:6]), config, min, max, math.exp, _choose)
+
+
+def _choose(condition: bool, if_true: float, if_false: float) -> float:
+    """`numpy.where` for one float."""
+    return if_true if condition else if_false

@@ -28,6 +28,20 @@ def test_nine_features_one_formula_for_floats_and_arrays():
     assert np.all(np.isfinite(table))
 
 
+def test_the_features_read_the_road_ahead():
+    """Above the next limit its start is an IDM obstacle; within its IDM gap it is the desired speed."""
+    far, near = 800.0, 30.0  # m to the next limit (80 → 50 km/h); the stop line 600 m away
+    v80, v50 = 80 / 3.6, 50 / 3.6
+    obs = np.array([[v80, 0.0, 600.0, v80, v50, far], [v80, 0.0, 600.0, v80, v50, near],
+                    [v50, 0.0, 600.0, v80, v50, near], [v50, 0.0, 600.0, v50, v50, 1000.0]])  # fmt: skip
+    phi = dict(zip(NAMES, features_from_observations(obs).T, strict=True))
+    assert phi["idm_limit"][0] < 0.1 < 1.0 < phi["idm_limit"][1]  # brake harder the nearer it is
+    assert phi["idm_limit"][2] == phi["idm_limit"][3] == 0.0  # at the next limit: nothing to brake for
+    assert phi["overspeed_ahead"][0] == 0.0 < phi["overspeed_ahead"][1]  # near: 80 is over v0 = 50
+    assert phi["idm_free_ahead"][2] == phi["idm_free_ahead"][3] == 0.0  # cruising at v0 = 50
+    assert phi["drag"][0] > phi["drag"][3]  # cruising at 80 takes more pedal than at 50
+
+
 def test_policy_fitted_on_good_episodes_passes_the_stop_check(demos):
     fit = fit_expert(demos, "good")
     assert fit.r2 > 0.9 and 0 < fit.policy.sigma < 0.1
