@@ -60,7 +60,11 @@ def add_command(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--episodes", type=int, metavar="N", help="stop after N saved episodes (default: until q)"
     )
-    parser.add_argument("--label", choices=["good", "bad"], default="good", help="label of the episodes")
+    parser.add_argument(
+        "--label", choices=["good", "bad"],
+        help="label every episode so (default: by the success rule: good when a success, else bad, "
+        "the failed parts in bad_kind)",
+    )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (then +1 each)")
     # hidden: a multiple of real time, so that tests drive faster than a person
     parser.add_argument("--rate", type=float, default=1.0, help=argparse.SUPPRESS)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from irl.demos.labels import BAD_KIND_ORDER, SEPARATOR, known_bad_kinds
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
@@ -43,9 +44,9 @@ INT_COLUMNS = ("episode", "step", "seed")
 
 SOURCES = ("sumo", "human", "import")
 LABELS = ("good", "bad")
-BAD_KINDS = ("", "speeding", "late_braking", "short_stop")
 OUTCOMES = ("stopped", "ran_stop", "timeout")
-CHOICES = {"source": SOURCES, "label": LABELS, "bad_kind": BAD_KINDS, "outcome": OUTCOMES}
+CHOICES = {"source": SOURCES, "label": LABELS, "outcome": OUTCOMES}
+"""Columns with a fixed set of values; `bad_kind` is checked by `irl.demos.labels.known_bad_kinds`."""
 
 
 class DemoError(InputError):
@@ -308,6 +309,9 @@ def _validate(path: Path, rows: pd.DataFrame, meta: dict[str, Any]) -> None:
                 column,
                 f"unknown value {value!r} (expected one of {', '.join(map(repr, allowed))})",
             )
+    kinds = ", ".join(BAD_KIND_ORDER)
+    _fail(path, ~known_bad_kinds(rows["bad_kind"].to_numpy()), "bad_kind",
+          f"unknown bad kind (expected empty or {SEPARATOR!r}-joined kinds of: {kinds})")  # fmt: skip
     pedal = rows["pedal"].to_numpy()
     _fail(path, (pedal < -1.0) | (pedal > 1.0), "pedal", "outside [-1, 1]")
     _fail(path, rows["v"].to_numpy() < 0.0, "v", "negative speed")

@@ -4,10 +4,12 @@ The paper's human drove a simulator with a steering wheel and pedals; ours press
 (no display needed, so it works over SSH). The keys move one merged pedal (`KeyboardPedal`), held
 between presses; each step of the env takes its step length of wall time (10 Hz at 0.1 s), paced by a
 deadline clock. A status line redrawn in place shows speed, limit, distance to the stop line,
-acceleration and pedal (`sumo_net.env.format_status`).
+acceleration and pedal (`sumo_net.env.format_status`), and a line below it the road ahead (`road_ahead`):
+the next limit, how far it is, and a strip of the next 300 m with the stop on it.
 
 Each finished episode (terminated or truncated) is appended to the demonstration set at once, as a
-`human` episode, so neither `q` nor Ctrl-C can lose it; an unfinished episode has no outcome and is
+`human` episode labelled by the success rule (`irl.demos.labels`; `--label` overrides it), so neither
+`q` nor Ctrl-C can lose it; an unfinished episode has no outcome and is
 dropped. Rows are recorded as `sumo_net.rollout.run_episode` records them: the state before acting and
 the pedal held when the step's time ran out. `apprentice drive` is its command line.
 """
@@ -32,6 +34,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from irl.demos.dataset import DemoSet, EpisodeInfo, append
+from irl.demos.labels import label_episode
 from sumo_net.env import StopSignEnv, format_status
 from sumo_net.rollout import Case, case_seeds
 from sumo_net.trajectory import Trajectory, success
@@ -48,6 +51,11 @@ BRAKE_KEY = " "
 RELEASE_KEYS = ("0", "x")
 
 KEY_HELP = "keys: Up/w pedal +0.1, Down/s -0.1, space full brake, 0/x release, r restart, q save+quit"
+
+STRIP_LENGTH = 300.0
+"""m of road ahead the strip shows."""
+STRIP_CELLS = 30
+"""Characters of the strip: one per 10 m."""
 
 ESC = 0x1B
 ARROWS = {ord("A"): "up", ord("B"): "down"}
@@ -140,7 +148,7 @@ class Terminal:
         self._out = stdout
         self._leftover = b""
         self._saved: list[Any] = []
-        self._status_shown = False
+        self._status_lines = 0
 
     def __enter__(self) -> Terminal:
         self._saved = termios.tcgetattr(self._fd)
@@ -149,8 +157,8 @@ class Terminal:
 
     def __exit__(self, *exc: object) -> None:
         termios.tcsetattr(self._fd, termios.TCSADRAIN, self._saved)
-        if self._status_shown:
-            self._write("\n")
+        if self._status_lines:
+            self._write("\n" * self._status_lines)
 
     def keys_until(self, deadline: float) -> list[str]:
         """Every key pressed from now until `deadline` (`time.monotonic`); end of input counts as q."""
@@ -172,20 +180,45 @@ class Terminal:
         termios.tcflush(self._fd, termios.TCIFLUSH)
         self._leftover = b""
 
-    def show(self, line: str) -> None:
-        """Redraw the status line in place (cut to the terminal's width, so it never wraps)."""
+    def show(self, *lines: str) -> None:
+        """Redraw the status lines in place (each cut to the terminal's width, so none wraps); the cursor
+        goes back to the first one's start, so the next redraw writes over them."""
         width = shutil.get_terminal_size().columns
-        self._write(f"\r{line[: width - 1]}\x1b[K")
-        self._status_shown = True
+        block = "\x1b[K\n".join(line[: width - 1] for line in lines)
+        up = f"\x1b[{len(lines) - 1}A" if len(lines) > 1 else ""
+        self._write(f"\r{block}\x1b[K{up}\r")
+        self._status_lines = len(lines)
 
     def say(self, message: str) -> None:
-        """A line of its own, replacing the status line."""
-        self._write(f"\r\x1b[K{message}\n")
-        self._status_shown = False
+        """A line of its own, replacing the status lines."""
+        self._write(f"\r\x1b[J{message}\n")
+        self._status_lines = 0
 
     def _write(self, text: str) -> None:
         self._out.write(text)
         self._out.flush()
+
+
+def road_ahead(state: dict[str, float]) -> str:
+    """The road ahead as one line: the next limit and its distance, and a strip of the next
+    `STRIP_LENGTH` m, one character per 10 m, with the car (`>`), the next limit (its km/h) and the stop
+    line (`STOP`), e.g. `ahead >·····50···········STOP·· | 50 km/h in 61 m | stop in 243 m`."""
+    cell = STRIP_LENGTH / STRIP_CELLS
+    strip = ["·"] * STRIP_CELLS
+    marks = [(state["d_stop"], "STOP")]
+    changes = state["v_lim_next"] != state["v_lim"]
+    if changes:
+        marks.insert(0, (state["d_lim_next"], f"{state['v_lim_next'] * KMH:.0f}"))
+    for distance, mark in marks:
+        start = int(max(distance, 0.0) // cell)
+        for i, char in enumerate(mark[: max(STRIP_CELLS - start, 0)]):
+            strip[start + i] = char
+    limit = (
+        f"{state['v_lim_next'] * KMH:.0f} km/h in {state['d_lim_next']:.0f} m"
+        if changes
+        else f"{state['v_lim'] * KMH:.0f} km/h to the end"
+    )
+    return f"ahead >{''.join(strip)} | limit {limit} | stop in {state['d_stop']:.0f} m"
 
 
 def drive_episode(
@@ -204,7 +237,7 @@ def drive_episode(
     action = np.zeros(1, dtype=np.float32)
     deadline = time.monotonic()
     while True:
-        terminal.show(format_status(env.state, pedal.pedal))
+        terminal.show(format_status(env.state, pedal.pedal), road_ahead(env.state))
         # after a stall longer than a step, go on from now rather than race through steps to catch up
         deadline = max(deadline + period, time.monotonic())
         for key in terminal.keys_until(deadline):
@@ -232,8 +265,8 @@ def interrupts_deferred() -> Iterator[None]:
         raise KeyboardInterrupt
 
 
-def describe(trajectory: Trajectory) -> str:
-    """How an episode ended, for the person who drove it: outcome, time and the success verdict."""
+def describe(trajectory: Trajectory, label: str, bad_kind: str) -> str:
+    """How an episode ended, for the person who drove it: outcome, time, success verdict and label."""
     ends = {
         "stopped": f"stopped {trajectory.d_final:.1f} m before the line",
         "ran_stop": "ran the stop sign",
@@ -243,7 +276,8 @@ def describe(trajectory: Trajectory) -> str:
     parts = {"stop": verdict.stopped_in_window, "speed": verdict.speed_ok, "comfort": verdict.comfort_ok}
     failed = ", ".join(part for part, ok in parts.items() if not ok)
     judged = "a success" if verdict.success else f"not a success ({failed})"
-    return f"{ends[trajectory.outcome]} after {trajectory['t'][-1]:.1f} s, {judged}"
+    labelled = f"labelled {label}" + (f" ({bad_kind})" if bad_kind else "")
+    return f"{ends[trajectory.outcome]} after {trajectory['t'][-1]:.1f} s, {judged}, {labelled}"
 
 
 def check_appendable(path: Path, meta: dict[str, Any]) -> None:
@@ -259,12 +293,13 @@ def check_appendable(path: Path, meta: dict[str, Any]) -> None:
 @dataclass(frozen=True)
 class Session:
     """A driving session: where episodes go, the start speed (km/h), how many (None: until q), their
-    label, the first seed (then +1 each) and the pace as a multiple of real time."""
+    label (None: by the success rule, `irl.demos.labels`), the first seed (then +1 each) and the pace
+    as a multiple of real time."""
 
     out: Path
     speed: float
     episodes: int | None = None
-    label: str = "good"
+    label: str | None = None
     seed: int = 0
     rate: float = 1.0
 
@@ -289,9 +324,11 @@ def drive_session(args: Session, env: StopSignEnv, terminal: Terminal, meta: dic
             if result is Command.QUIT:
                 break
             continue
-        info = EpisodeInfo(source="human", style="human", label=args.label, seed=case.seed)
+        label, bad_kind = label_episode(result, args.label)
+        info = EpisodeInfo("human", "human", label=label, bad_kind=bad_kind, seed=case.seed)
         with interrupts_deferred():
             total = append(args.out, DemoSet.from_trajectories([result], [info], meta)).n_episodes
         saved += 1
-        terminal.say(f"episode {saved}: {describe(result)}; saved to {args.out} ({total} in the set)")
+        told = describe(result, label, bad_kind)
+        terminal.say(f"episode {saved}: {told}; saved to {args.out} ({total} in the set)")
     return saved

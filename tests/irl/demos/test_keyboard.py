@@ -106,6 +106,7 @@ def test_add_command_registers_drive():
     args = parser.parse_args(["drive", "--speed", "30", "--episodes", "2", "--label", "bad"])
     assert (args.speed, args.episodes, args.label, args.rate) == (30.0, 2, "bad", 1.0)
     assert callable(args.run)
+    assert parser.parse_args(["drive"]).label is None  # by default: the success rule labels
     assert "--speed" in drive.format_help() and "--rate" not in drive.format_help()  # a testing flag
 
 
@@ -212,7 +213,11 @@ def test_typed_keys_drive_and_are_recorded(session, tmp_path):
     demos = DemoSet.load(out)
     assert demos.n_episodes == 1
     episode = demos.episode_table().iloc[0]
-    assert (episode.source, episode.label, episode.outcome) == ("human", "good", "stopped")
+    # a full brake (≈ 1 g) hundreds of metres before the line: labelled by the success rule
+    assert (episode.source, episode.label, episode.outcome) == ("human", "bad", "stopped")
+    assert episode.bad_kind == "late_braking+short_stop"
+    assert "labelled bad (late_braking+short_stop)" in drive.screen
+    assert "ahead >" in drive.screen and "stop in 400 m" in drive.screen  # the road-ahead strip
     assert episode.initial_speed == pytest.approx(60 / 3.6)
     pedal = demos.rows["pedal"].to_numpy()
     braking = np.flatnonzero(pedal == -1.0)
@@ -226,7 +231,7 @@ def test_typed_keys_drive_and_are_recorded(session, tmp_path):
 
 def test_ctrl_c_keeps_finished_episodes(session, tmp_path):
     out = tmp_path / "demos.csv"
-    drive = session("--out", str(out), "--episodes", "3", "--speed", "20")
+    drive = session("--out", str(out), "--episodes", "3", "--speed", "20", "--label", "good")
     drive.wait_for(b"pedal +0.00")
     drive.type(b" ")  # brake to a stop: episode 1 is finished and saved
     drive.wait_for(b"pedal +0.00", after=b"episode 2 (seed 1)")  # keys before this would be flushed
@@ -239,7 +244,8 @@ def test_ctrl_c_keeps_finished_episodes(session, tmp_path):
     assert drive.terminal_mode() == (True, True)
     demos = DemoSet.load(out)
     assert demos.n_episodes == 1
-    assert demos.episode_table().iloc[0].outcome == "stopped"
+    episode = demos.episode_table().iloc[0]
+    assert (episode.outcome, episode.label, episode.bad_kind) == ("stopped", "good", "")  # --label
 
 
 def test_r_restarts_and_q_quits_dropping_the_unfinished_episode(session, tmp_path):
