@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from irl.reward_features import features_of_state, tail_features
+from irl.reward_features import RAN_STOP_FEATURES, features_of_state, state_columns, terminal_tail
 from sumo_net.dynamics import G
 
 HERE = Path(__file__).resolve().parent
@@ -74,25 +74,28 @@ CANDIDATES: dict[str, tuple[str, Callable, str, Callable]] = {
 """name → (ϕ2's formula, ϕ2(v m/s, v_lim m/s), ϕ3's formula, ϕ3(a m/s²))."""
 
 
-def episode_features(rows, outcome: str, d_final: float, speed, comfort, gamma: float) -> np.ndarray:
-    """(T, 3) features of the action steps with the absorbing tail in the last row (the project's rule:
-    at rest only ϕ1 can be ≠ 0; running the sign is (−1, 0, 0) forever; a timeout has no tail)."""
-    v, a, d, vl = (np.asarray(rows[k], dtype=float) for k in ("v", "a", "d_stop", "v_lim"))
+def episode_features(trajectory, speed, comfort, gamma: float) -> np.ndarray:
+    """(T, 3) features of the action steps, the project's terminal tail in the last row
+    (`irl.reward_features.terminal_tail`): s_T once, then at rest ϕ(v = 0, a = 0), or (−1, 0, 0) after
+    running the sign."""
+    v, a, d, vl = state_columns(trajectory)
     features = np.column_stack([_stop(v, d), speed(v, vl), comfort(a)])
-    tail = tail_features("smooth", outcome, d_final, gamma)  # ϕ1's absorbing tail, the project's rule
-    if outcome == "stopped":  # at rest a candidate's ϕ2, ϕ3 need not be 0 (tracking the limit: −1)
-        tail[1:] = gamma / (1.0 - gamma) * np.array([speed(0.0, 1.0), comfort(0.0)])
-    features[-1] += tail
-    return features
+    if trajectory.outcome == "ran_stop":
+        absorbing = np.array(RAN_STOP_FEATURES)
+    else:  # at rest a candidate's ϕ2, ϕ3 need not be 0 (tracking the limit: −1)
+        absorbing = np.array([_stop(0.0, d[-1]), speed(0.0, 1.0), comfort(0.0)])
+    tail = terminal_tail(features[-1:], absorbing[None, :], [trajectory.outcome], gamma)
+    features[-2] += tail[0]
+    return features[:-1]
 
 
 def residuals(episodes, policy, groups, speed, comfort) -> tuple[float, list[float]]:
-    """The scale-free residual and its ω for a candidate, on (rows, outcome, d_final) episodes."""
+    """The scale-free residual and its ω for a candidate, on Trajectories."""
     from irl.girl import recover
-    from irl.girl_inputs import GIRL_GAMMA, pad
+    from irl.girl_inputs import GIRL_GAMMA, episode_rows, pad
 
-    scores = [policy.scores(rows) for rows, _, _ in episodes]
-    features = [episode_features(*e, speed, comfort, GIRL_GAMMA) for e in episodes]
+    scores = [policy.scores(episode_rows(t)) for t in episodes]
+    features = [episode_features(t, speed, comfort, GIRL_GAMMA) for t in episodes]
     (padded_scores, mask), (padded_features, _) = pad(scores), pad(features)
     result = recover(padded_scores, padded_features, GIRL_GAMMA, mask=mask, groups=groups)
     return result.scale_free_residual, result.scale_free_weights.round(3).tolist()
@@ -103,23 +106,19 @@ ROLLOUTS = 250
 
 
 def sources(run: Path, workers: int):
-    """θ_E, and per gradient source its (rows, outcome, d_final) episodes and baseline groups."""
+    """θ_E, and per gradient source its episodes (Trajectories) and baseline groups."""
     from irl.demos.dataset import DemoSet
-    from irl.girl_inputs import episode_rows, rollout_cases
+    from irl.girl_inputs import rollout_cases
     from irl.policy import LinearGaussianPolicy
     from sumo_net.rollout import RolloutPool
 
     demos = DemoSet.load(run / "demos.csv")
     policy = LinearGaussianPolicy.load(run / "expert_policy.npz")
-    recorded = [
-        (rows, rows["outcome"].iloc[0], float(rows["d_final"].iloc[0])) for rows in demos.episodes()
-    ]
     cases = rollout_cases(demos, seed=0, episodes=ROLLOUTS)
     with RolloutPool(workers) as pool:
-        trajectories = pool.run(policy, cases)
-    rollouts = [(episode_rows(t), t.outcome, t.d_final) for t in trajectories]
+        rollouts = pool.run(policy, cases)
     groups = np.array([c.initial_speed for c in cases])
-    return policy, {"demos": (recorded, None), "rollouts": (rollouts, groups)}
+    return policy, {"demos": (demos.trajectories(), None), "rollouts": (rollouts, groups)}
 
 
 def main() -> None:

@@ -249,8 +249,18 @@ def tail_features_batch(
         name, {"v": zeros, "a": zeros, "d_stop": d_final, "v_lim": zeros + 1.0}, config
     )
     phi_abs = np.where((outcomes == "stopped")[:, None], at_rest, np.array(RAN_STOP_FEATURES))
-    tail = gamma * terminal + gamma**2 / (1.0 - gamma) * phi_abs  # docs/design.md's tail
-    return np.where((outcomes == "timeout")[:, None], 0.0, tail)
+    return terminal_tail(terminal, phi_abs, outcomes, gamma)
+
+
+def terminal_tail(
+    terminal: np.ndarray, absorbing: np.ndarray, outcomes: np.ndarray, gamma: float
+) -> np.ndarray:
+    """γ ϕ(s_T) + γ²/(1 − γ) ϕ_abs, (N, q), from ϕ(s_T) (N, q) and ϕ_abs (N, q); 0 for a `timeout`.
+
+    The rule of docs/design.md for any features (`tail_features_batch` gives ϕ(s_T) and ϕ_abs of a
+    feature set)."""
+    tail = gamma * terminal + gamma**2 / (1.0 - gamma) * absorbing
+    return np.where((np.asarray(outcomes) == "timeout")[:, None], 0.0, tail)
 
 
 def tail_features(

@@ -92,14 +92,16 @@ def bootstrap_refit(
     """
     from irl.expert_fit import fit_expert
 
-    episodes = list(demos.episodes())
+    episodes, trajectories = list(demos.episodes()), demos.trajectories()
     rng = np.random.default_rng(seed)
     weights = []
     for _ in range(n_bootstrap):
-        sample = [episodes[i] for i in rng.integers(0, len(episodes), len(episodes))]
-        resampled = DemoSet(pd.concat(sample, ignore_index=True), demos.meta)
+        sample = rng.integers(0, len(episodes), len(episodes))
+        rows = [episodes[i] for i in sample]
+        resampled = DemoSet(pd.concat(rows, ignore_index=True), demos.meta)
         policy = fit_expert(resampled, fit_on).policy
-        inputs = inputs_from_episodes(sample, policy, feature_set, config, gamma)
+        chosen = [trajectories[i] for i in sample]
+        inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma)
         weights.append(
             recover(inputs.scores, inputs.features, gamma, mask=inputs.mask, **options).weights
         )

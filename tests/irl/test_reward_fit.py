@@ -8,7 +8,16 @@ import numpy as np
 
 from irl.girl import recover
 from irl.girl_inputs import GirlInputs
-from irl.reward_fit import PIN_WIDTH, GirlSettings, format_girl, girl_summary, unpinned
+from irl.reward_fit import (
+    PIN_WIDTH,
+    GirlSettings,
+    bootstrap_refit,
+    format_girl,
+    girl_summary,
+    unpinned,
+)
+from sumo_net import RolloutPool
+from tests.helpers import make_set
 from tests.irl.lqr import GAMMA, N_EPISODES, TRUE_WEIGHTS, simulate_lqr
 
 
@@ -39,3 +48,12 @@ def test_the_summary_carries_the_scale_free_residual_and_warns_for_unpinned_weig
     assert summary["unpinned"] == ["stop"]
     text = format_girl(summary)
     assert "scale-free residual" in text and "do not pin the 'stop' weight" in text
+
+
+def test_the_full_bootstrap_refits_the_expert_on_each_resample_of_real_demonstrations():
+    with RolloutPool(workers=2) as pool:
+        demos = make_set(pool, "normal", episodes=20, bad=4, seed=3)
+    bounds = bootstrap_refit(demos, "smooth", n_bootstrap=3, seed=0)
+    assert bounds.shape == (3, 2)
+    assert np.all(bounds[:, 0] <= bounds[:, 1]) and np.all((bounds >= 0.0) & (bounds <= 1.0))
+    np.testing.assert_array_equal(bounds, bootstrap_refit(demos, "smooth", n_bootstrap=3, seed=0))
