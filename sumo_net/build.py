@@ -20,8 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
-import sumo
-
+from sumo_net.backend import sumo_binary
 from sumo_net.dynamics import VTYPE_ATTRIBUTES, VTYPE_KEYS, VehicleParams
 from sumo_net.errors import InputError
 from sumo_net.scenario import (
@@ -92,7 +91,7 @@ class RoadLayout:
 
 def netconvert_binary() -> Path:
     """The netconvert executable of the eclipse-sumo wheel."""
-    return Path(sumo.SUMO_HOME) / "bin" / "netconvert"
+    return sumo_binary("netconvert")
 
 
 def _write_xml(root: ET.Element, path: Path) -> None:

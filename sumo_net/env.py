@@ -1,9 +1,10 @@
 """`sumo_net/StopSign-v0`: the ego drives a SUMO road with a merged pedal and must stop at the stop sign.
 
-SUMO (through libsumo, in this process) moves the car and knows the road; this module only turns the
-pedal into an acceleration with the vehicle's dynamics, applies it with `vehicle.setAcceleration`, and
-reads back the state. The env returns reward 0: rewards are the task's, and live in wrappers
-(`irl`, `agent`), which read `info["state"]`, `info["outcome"]` and `info["d_final"]`.
+SUMO moves the car and knows the road; this module only turns the pedal into an acceleration with the
+vehicle's dynamics, applies it with `vehicle.setAcceleration`, and reads back the state. A process's
+first live env runs SUMO through libsumo, in this process; every other one a sumo process over TraCI,
+with the same results, slower (`sumo_net.backend`). The env returns reward 0: rewards are the task's,
+and live in wrappers (`irl`, `agent`), which read `info["state"]`, `info["outcome"]`, `info["d_final"]`.
 
 Observation (float32, in this order; `OBS_FIELDS`):
     v (m/s), a (m/s², applied in the previous step), d_stop (m, front bumper to stop line),
@@ -15,6 +16,8 @@ SUMO can also drive (demonstrations): `reset(options={"driver": {vType attribute
 to SUMO's own driver model with those parameters; `step` then ignores its action and reports in
 `info["pedal"]` the pedal that reproduces SUMO's applied acceleration (inverse dynamics, clipped).
 `take_over()` gives the pedal back for the rest of the episode.
+Render modes: "ansi" (a status line), "rgb_array" (a picture of the road: `sumo_net.render`), and "human"
+(sumo-gui at real time; where a display exists).
 
 Episode end (docs/design.md): `terminated` when the car comes to rest (v < 0.1 m/s, outcome `stopped`) or
 its front passes the stop line (`ran_stop`); truncated at the scenario's time limit (`timeout`).
@@ -32,9 +35,9 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
-import libsumo
 import numpy as np
 
+from sumo_net.backend import Simulation, display_available, open_simulation
 from sumo_net.dynamics import Dynamics
 from sumo_net.errors import InputError
 from sumo_net.scenario import EGO_ID, Scenario
@@ -66,12 +69,8 @@ DRIVER_VTYPE = "sumo_driver"
 DEFAULT_INITIAL_SPEED = 60.0 / 3.6
 """Initial speed (m/s) when reset gets none: the paper's training start at the 60 km/h limit."""
 
-_live_env: StopSignEnv | None = None
-"""The one env of this process with a SUMO simulation (libsumo runs one simulation per process)."""
-
-
-class SimulationInUseError(RuntimeError):
-    """A second live env in one process: libsumo would silently replace the first simulation."""
+RENDER_MODES = ("ansi", "rgb_array", "human")
+"""Every render mode the env knows; its `metadata` lists those that work here ("human": a display)."""
 
 
 def sumo_args(sumocfg: Path, seed: int, step_length: float) -> list[str]:
@@ -94,7 +93,10 @@ class StopSignEnv(gym.Env):
     same episode.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": [mode for mode in RENDER_MODES if mode != "human" or display_available()],
+        "render_fps": 10,
+    }
 
     def __init__(
         self,
@@ -102,14 +104,8 @@ class StopSignEnv(gym.Env):
         step_length: float = 0.1,
         render_mode: str | None = None,
     ) -> None:
-        global _live_env
-        if _live_env is not None:
-            raise SimulationInUseError(
-                "this process already has a live StopSignEnv (libsumo runs one simulation per "
-                "process): close() it first, or use sumo_net.RolloutPool for parallel episodes"
-            )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode {render_mode!r} not in {self.metadata['render_modes']}")
+        if render_mode not in (None, *RENDER_MODES):
+            raise ValueError(f"render_mode {render_mode!r} not in {list(RENDER_MODES)}")
         if not step_length > 0:
             raise ValueError("step_length must be positive (s)")
         self.render_mode = render_mode
@@ -125,9 +121,17 @@ class StopSignEnv(gym.Env):
         self._done = True
         self._sumo_drives = False
         self._driver_folder: Path | None = None
-        libsumo.start(["sumo", *sumo_args(self.scenario.sumocfg, 0, self.step_length)])
-        _live_env = self
+        self._picture = None
+        gui_delay_ms = 1000.0 * self.step_length if render_mode == "human" else None
+        args = sumo_args(self.scenario.sumocfg, 0, self.step_length)
+        self._simulation: Simulation = open_simulation(args, gui_delay_ms)
+        self._sumo = self._simulation.api
         self._closed = False
+
+    @property
+    def sumo(self) -> Any:
+        """The SUMO API of this env's simulation: the libsumo module or a `traci.Connection`."""
+        return self._sumo
 
     def _scenario(self, path: str | Path) -> Scenario:
         key = Path(path).resolve()
@@ -154,9 +158,10 @@ class StopSignEnv(gym.Env):
         driver = options.get("driver")
         if driver is not None:
             args += ["--additional-files", str(self._write_driver(driver))]
-        libsumo.simulation.load(args)
-        libsumo.simulationStep()  # inserts the ego, at rest (SUMO refuses departures above the limit)
-        vehicle = libsumo.vehicle
+        self._simulation.load(args)
+        sumo = self._sumo
+        sumo.simulationStep()  # inserts the ego, at rest (SUMO refuses departures above the limit)
+        vehicle = sumo.vehicle
         self._sumo_drives = driver is not None
         if self._sumo_drives:
             vehicle.setType(EGO_ID, DRIVER_VTYPE)
@@ -168,7 +173,7 @@ class StopSignEnv(gym.Env):
             lane, offset = self.scenario.lane_at(float(start))
             vehicle.moveTo(EGO_ID, lane, offset)
         vehicle.setPreviousSpeed(EGO_ID, v0, 0.0)
-        self._t0 = libsumo.simulation.getTime()
+        self._t0 = sumo.simulation.getTime()
         position = vehicle.getLanePosition(EGO_ID) if start is None else float(start)
         self._start = position - vehicle.getDistance(EGO_ID)  # route position = _start + odometer
         self._segment = 0
@@ -179,15 +184,16 @@ class StopSignEnv(gym.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("step() after the episode ended: call reset()")
-        vehicle = libsumo.vehicle
+        sumo = self._sumo
+        vehicle = sumo.vehicle
         v_before = self._state[1]
         if not self._sumo_drives:
             pedal = _pedal(action)
             pedal = -1.0 if pedal < -1.0 else (1.0 if pedal > 1.0 else pedal)
             acceleration = self.dynamics.acceleration(pedal, v_before)
             vehicle.setAcceleration(EGO_ID, acceleration, self.step_length)
-        libsumo.simulationStep()
-        t = libsumo.simulation.getTime() - self._t0
+        sumo.simulationStep()
+        t = sumo.simulation.getTime() - self._t0
         position = self._start + vehicle.getDistance(EGO_ID)
         v, a = vehicle.getSpeed(EGO_ID), vehicle.getAcceleration(EGO_ID)
         self._state = state = self._read(t, v, a, position)
@@ -206,14 +212,14 @@ class StopSignEnv(gym.Env):
     def take_over(self) -> None:
         """Take the ego back from SUMO's driver model: from the next step on, the pedal drives."""
         self._sumo_drives = False
-        libsumo.vehicle.setSpeedMode(EGO_ID, SPEED_MODE_UNCHECKED)
+        self._sumo.vehicle.setSpeedMode(EGO_ID, SPEED_MODE_UNCHECKED)
 
     def halt_at(self, d_stop: float) -> None:
         """Make SUMO's driver model halt `d_stop` m before the stop line (a SUMO stop on the route)."""
         lane = self.scenario.stop.lane
         edge, index = lane.rsplit("_", 1)
-        end = libsumo.lane.getLength(lane)
-        libsumo.vehicle.setStop(EGO_ID, edge, pos=end - d_stop, laneIndex=int(index), duration=60.0)
+        end = self._sumo.lane.getLength(lane)
+        self._sumo.vehicle.setStop(EGO_ID, edge, pos=end - d_stop, laneIndex=int(index), duration=60.0)
 
     def _write_driver(self, attributes: Mapping[str, Any]) -> Path:
         """An additional file with vType DRIVER_VTYPE: the ego's vehicle with these driver attributes."""
@@ -231,20 +237,26 @@ class StopSignEnv(gym.Env):
         ET.ElementTree(root).write(path)
         return path
 
-    def render(self) -> str | None:
-        if self.render_mode != "ansi":
-            return None
-        return format_status(self.state)
+    def render(self) -> str | np.ndarray | None:
+        """ "ansi": the status line; "rgb_array": the road picture, (H, W, 3) uint8; "human": None
+        (sumo-gui draws every step itself)."""
+        if self.render_mode == "ansi":
+            return format_status(self.state)
+        if self.render_mode == "rgb_array":
+            from sumo_net.render import RoadPicture
+
+            if self._picture is None or self._picture.scenario is not self.scenario:
+                self._picture = RoadPicture(self.scenario)
+            return self._picture.frame(self._state)
+        return None
 
     def close(self) -> None:
-        global _live_env
+        """End this env's simulation; a libsumo slot it held is free for the next env. Idempotent."""
         if not getattr(self, "_closed", True):
-            libsumo.close()
+            self._simulation.close()
             self._closed = True
             if self._driver_folder is not None:
                 self._remove_driver_folder()
-            if _live_env is self:
-                _live_env = None
 
     # -- state --------------------------------------------------------------------------------
 

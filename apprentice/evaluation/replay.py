@@ -40,13 +40,12 @@ class FcdRecorder:
         return result
 
     def _record(self) -> None:
-        import libsumo
-
-        vehicle = libsumo.vehicle
+        sumo = self.env.sumo
+        vehicle = sumo.vehicle
         x, y = vehicle.getPosition(EGO_ID)
         self.rows.append(
             {
-                "time": f"{libsumo.simulation.getTime():.2f}",
+                "time": f"{sumo.simulation.getTime():.2f}",
                 "id": EGO_ID,
                 "x": f"{x:.2f}",
                 "y": f"{y:.2f}",

@@ -80,15 +80,15 @@ def _project_exception_classes() -> set[type]:
 
 def _examples() -> list[BaseException]:
     from irl.demos.dataset import DemoError
-    from sumo_net.env import SimulationInUseError
+    from sumo_net.backend import DisplayError
     from sumo_net.rollout import WorkerError
 
     return [
         InputError("x.toml: a bad value"),
         ScenarioError("road.net.xml", "a bad lane"),
         DemoError("d.csv: line 3, column v: 'x' is not a finite value"),
-        SimulationInUseError("a second env"),
         WorkerError("TypeError: something"),
+        DisplayError("render_mode 'human' needs a display"),
     ]
 
 

@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from sumo_net import DEFAULT_SCENARIO, ENV_ID, StopSignEnv, success
-from sumo_net.env import DISTANCE_CAP, SimulationInUseError
+from sumo_net.env import DISTANCE_CAP
 from sumo_net.scenario import EGO_ID
 from tests.helpers import StopController, drive
 
@@ -35,11 +35,6 @@ def test_registered_id_makes_the_env():
         assert set(info["state"]) == {"t", "v", "a", "d_stop", "v_lim", "v_lim_next", "d_lim_next"}
     finally:
         env.close()
-
-
-def test_a_second_live_env_in_one_process_is_refused(env):
-    with pytest.raises(SimulationInUseError, match="one simulation per process"):
-        StopSignEnv()
 
 
 def test_same_seed_same_trajectory(env):

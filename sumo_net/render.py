@@ -1,0 +1,87 @@
+"""Pictures of the road for `render_mode="rgb_array"`: numpy only, so a frame costs microseconds.
+
+A frame (H, W, 3) uint8 has three bands, the road's length (m) mapped left to right onto the width:
+    the limit profile: each limit segment a light bar as tall as its limit (m/s), so the limits ahead
+        show; the car's speed a bar at its place, green at or under the limit there, red above it;
+    the road: grey, the stop line a white bar, the car a blue block at its front bumper;
+    the speed gauge: the car's speed filled from the left, green or red as above, a white tick at
+        the limit here and a yellow tick at the next different limit ahead.
+All bars share one speed scale, 1.25 × the scenario's highest limit (m/s), so frames of one episode
+compare; speeds beyond it fill the band.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sumo_net.scenario import Scenario
+
+HEIGHT, WIDTH = 120, 480
+"""Frame size (px): a multiple of 16 each, as video encoders prefer."""
+
+MARGIN = 8
+"""Blank columns (px) at both ends of the road."""
+
+PROFILE, ROAD, GAUGE = (8, 56), (68, 88), (98, 112)
+"""Rows (px, [top, bottom)) of the three bands."""
+
+CAR_PX = 6
+"""Width (px) of the car's block, behind its front bumper."""
+
+BACKGROUND = (34, 40, 49)
+LIMIT = (150, 160, 175)
+ASPHALT = (90, 90, 90)
+STOP_LINE = (245, 245, 245)
+CAR = (60, 130, 230)
+UNDER = (70, 190, 90)
+OVER = (225, 60, 50)
+NEXT_LIMIT = (240, 200, 40)
+
+
+class RoadPicture:
+    """Draws frames of one scenario's road: the static parts once, the car and its speed per frame."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.speed_scale = 1.25 * max(segment.speed for segment in scenario.limits)
+        self._background = self._static()
+
+    def x(self, position: float) -> int:
+        """The column (px) of a route position (m), clipped to the road."""
+        share = min(max(position / self.scenario.route_length, 0.0), 1.0)
+        return MARGIN + round(share * (WIDTH - 2 * MARGIN - 1))
+
+    def _height(self, speed: float, band: tuple[int, int]) -> int:
+        """Pixels of `band` that a speed (m/s) fills on the shared scale."""
+        return round(min(speed / self.speed_scale, 1.0) * (band[1] - band[0]))
+
+    def _static(self) -> np.ndarray:
+        frame = np.empty((HEIGHT, WIDTH, 3), dtype=np.uint8)
+        frame[:] = BACKGROUND
+        for segment in self.scenario.limits:
+            top = PROFILE[1] - self._height(segment.speed, PROFILE)
+            frame[top : PROFILE[1], self.x(segment.start) : self.x(segment.end) + 1] = LIMIT
+        frame[ROAD[0] : ROAD[1], self.x(0.0) : self.x(self.scenario.route_length) + 1] = ASPHALT
+        stop = self.x(self.scenario.stop.position)
+        frame[ROAD[0] - 4 : ROAD[1] + 4, stop : stop + 2] = STOP_LINE
+        return frame
+
+    def frame(self, state: tuple[float, ...]) -> np.ndarray:
+        """The picture of a state in `sumo_net.env.STATE_FIELDS` order, (HEIGHT, WIDTH, 3) uint8.
+
+        The car's front bumper is `d_stop` m before the stop line (so beyond the env's 1000 m distance
+        cap it is drawn at the cap)."""
+        _, v, _, d_stop, v_lim, v_lim_next, _ = state
+        frame = self._background.copy()
+        colour = UNDER if v <= v_lim + 1e-9 else OVER
+        front = self.x(self.scenario.stop.position - d_stop)
+        frame[ROAD[0] + 4 : ROAD[1] - 4, max(front - CAR_PX, 0) : front + 1] = CAR
+        frame[PROFILE[1] - self._height(v, PROFILE) : PROFILE[1], max(front - 1, 0) : front + 2] = colour
+        width = WIDTH - 2 * MARGIN
+        frame[GAUGE[0] : GAUGE[1], MARGIN : MARGIN + round(min(v / self.speed_scale, 1.0) * width)] = (
+            colour
+        )
+        for speed, tick in ((v_lim_next, NEXT_LIMIT), (v_lim, STOP_LINE)):
+            column = MARGIN + round(min(speed / self.speed_scale, 1.0) * (width - 2))
+            frame[GAUGE[0] - 3 : GAUGE[1] + 3, column : column + 2] = tick
+        return frame
