@@ -1,4 +1,4 @@
-"""Pictures of the road for `render_mode="rgb_array"`: numpy only, so a frame costs microseconds.
+"""Pictures of the road for `render_mode="rgb_array"` (numpy only: a frame costs µs), and videos.
 
 A frame (H, W, 3) uint8 has three bands, the road's length (m) mapped left to right onto the width:
     the limit profile: each limit segment a light bar as tall as its limit (m/s), so the limits ahead
@@ -12,8 +12,16 @@ compare; speeds beyond it fill the band.
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
 import numpy as np
 
+from sumo_net.errors import InputError
+from sumo_net.files import PARTIAL_SUFFIX
 from sumo_net.scenario import Scenario
 
 HEIGHT, WIDTH = 120, 480
@@ -85,3 +93,30 @@ class RoadPicture:
             column = MARGIN + round(min(speed / self.speed_scale, 1.0) * (width - 2))
             frame[GAUGE[0] - 3 : GAUGE[1] + 3, column : column + 2] = tick
         return frame
+
+
+def moviepy_clip() -> type:
+    """moviepy's `ImageSequenceClip`, or `InputError` naming the extra that installs it."""
+    try:
+        from moviepy import ImageSequenceClip
+    except ImportError as error:
+        raise InputError("a video needs moviepy: pip install 'apprentice-drive[video]'") from error
+    return ImageSequenceClip
+
+
+def write_video(path: str | Path, frames: Sequence[np.ndarray], fps: float) -> Path:
+    """An H.264 MP4 of `frames` ((H, W, 3) uint8 each) at `fps` frames/s, through moviepy (the `video`
+    extra, as gymnasium's RecordVideo uses). Written in a staging folder beside `path`, then renamed,
+    so a killed run leaves no half video (`sumo_net.files.remove_partials` clears the folder)."""
+    image_sequence_clip = moviepy_clip()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=path.parent))
+    try:
+        clip = image_sequence_clip(list(frames), fps=fps)
+        clip.write_videofile(str(staging / path.name), codec="libx264", logger=None)
+        clip.close()
+        os.replace(staging / path.name, path)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return path

@@ -2,7 +2,7 @@
 
     apprentice evaluate --run runs/default [--policies sumo,expert,reinforce,ddpg] [--batch B.toml]
     apprentice report --run runs/default [--out DIR]
-    apprentice replay --run runs/default --policy expert --case seen-a400-v60 [--batch B.toml]
+    apprentice replay --run runs/default --policy expert --case seen-a400-v60 [--batch B.toml] [--video]
 
 Bad input (a broken batch file, an unknown policy, a missing run artifact) is one line and exit code 2.
 """
@@ -90,6 +90,7 @@ def _replay(args: argparse.Namespace) -> None:
     from apprentice.evaluation.results import trajectory_metrics
     from apprentice.evaluation.runner import WorkItem
     from apprentice.report.figures import replay_figure
+    from sumo_net.render import moviepy_clip, write_video
 
     run = load_run(args.run_dir)
     batch = load_batch(_batch(args.batch))
@@ -99,18 +100,23 @@ def _replay(args: argparse.Namespace) -> None:
     if case.case_id in errors:
         raise InputError(f"{batch.path}: case {case.case_id}: {errors[case.case_id]}")
     reward = run_reward(run)
-    trajectory, rows = replay(WorkItem(spec.name, spec, case, reward))
+    if args.video:
+        moviepy_clip()  # before the episode: a missing extra is one line, at once
+    step_length = 0.1
+    trajectory, rows, frames = replay(WorkItem(spec.name, spec, case, reward), step_length, args.video)
     out = args.out if args.out is not None else run.path("replay")
     stem = f"{spec.name}_{case.case_id}"
-    fcd = write_fcd(out / f"{stem}.fcd.xml", rows)
-    figure = replay_figure(trajectory, out / f"{stem}.png", f"{spec.name} on {case.case_id}")
+    written = [write_fcd(out / f"{stem}.fcd.xml", rows)]
+    written.append(replay_figure(trajectory, out / f"{stem}.png", f"{spec.name} on {case.case_id}"))
+    if args.video:
+        written.append(write_video(out / f"{stem}.mp4", frames, fps=1.0 / step_length))
     metrics = trajectory_metrics(trajectory, reward)
     print(
         f"{spec.name} on {case.case_id}: {metrics['outcome']} at {metrics['stop_distance_m']:.2f} m, "
         f"success {metrics['success']}, peak |a| {metrics['peak_abs_a_ms2']:.2f} m/s², "
         f"return {metrics['return']:.3f}"
     )
-    print(f"wrote {fcd} and {figure}")
+    print(f"wrote {', '.join(map(str, written))}")
 
 
 def add_commands(commands) -> None:
@@ -141,4 +147,7 @@ def add_commands(commands) -> None:
     replay_.add_argument("--case", required=True, help="case id in the batch, e.g. seen-a400-v60")
     replay_.add_argument("--batch", type=Path, help=batch_help)
     replay_.add_argument("--out", type=Path, help="output folder (default RUN/replay)")
+    replay_.add_argument(
+        "--video", action="store_true", help="also an MP4 of the road picture (the `video` extra)"
+    )
     replay_.set_defaults(run=_replay)

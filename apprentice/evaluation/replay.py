@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from apprentice.evaluation.runner import WorkItem, drive
 from sumo_net.env import StopSignEnv
 from sumo_net.files import atomic_write
@@ -15,7 +17,8 @@ from sumo_net.trajectory import Trajectory
 
 
 class FcdRecorder:
-    """A live env that also records, after reset and each step, where SUMO has the ego (for FCD).
+    """A live env that also records, after reset and each step, where SUMO has the ego (for FCD), and
+    the env's picture when it renders "rgb_array" (for a video).
 
     Everything else is the env's own (`__getattr__`), so `run_episode` and `run_expert_episode` drive
     it unchanged.
@@ -24,12 +27,13 @@ class FcdRecorder:
     def __init__(self, env: StopSignEnv) -> None:
         self.env = env
         self.rows: list[dict[str, str]] = []
+        self.frames: list[np.ndarray] = []
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.env, name)
 
     def reset(self, **kwargs: Any):
-        self.rows = []
+        self.rows, self.frames = [], []
         result = self.env.reset(**kwargs)
         self._record()
         return result
@@ -40,6 +44,8 @@ class FcdRecorder:
         return result
 
     def _record(self) -> None:
+        if self.env.render_mode == "rgb_array":
+            self.frames.append(self.env.render())
         sumo = self.env.sumo
         vehicle = sumo.vehicle
         x, y = vehicle.getPosition(EGO_ID)
@@ -58,12 +64,15 @@ class FcdRecorder:
         )
 
 
-def replay(item: WorkItem, step_length: float = 0.1) -> tuple[Trajectory, list[dict[str, str]]]:
-    """Run one item in this process; its trajectory and the FCD rows, one per state.
+def replay(
+    item: WorkItem, step_length: float = 0.1, video: bool = False
+) -> tuple[Trajectory, list[dict[str, str]], list[np.ndarray]]:
+    """Run one item in this process; its trajectory, the FCD rows and (with `video`) the road's
+    pictures (`sumo_net.render`), one of each per state.
 
     The FCD speed is the trajectory's (the state the policy saw); position, angle and lane are SUMO's.
     """
-    env = StopSignEnv(step_length=step_length)
+    env = StopSignEnv(step_length=step_length, render_mode="rgb_array" if video else None)
     try:
         recorder = FcdRecorder(env)
         trajectory = drive(recorder, item)  # type: ignore[arg-type]  # an env by duck typing
@@ -72,7 +81,7 @@ def replay(item: WorkItem, step_length: float = 0.1) -> tuple[Trajectory, list[d
     rows = recorder.rows
     for row, v in zip(rows, trajectory["v"], strict=True):
         row["speed"] = f"{v:.2f}"
-    return trajectory, rows
+    return trajectory, rows, recorder.frames
 
 
 def write_fcd(path: str | Path, rows: Sequence[Mapping[str, str]]) -> Path:

@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -176,6 +177,25 @@ def test_replay_writes_an_fcd_trajectory_and_a_plot(run, batch, tmp_path):
     assert x == sorted(x) and float(vehicles[0].get("speed")) == pytest.approx(50 / 3.6, abs=0.01)
     assert {"y", "pos", "lane", "angle"} <= set(vehicles[0].attrib)
     assert (tmp_path / "expert_unseen-a150-v50.png").stat().st_size > 10_000
+
+
+def test_replay_video_has_a_frame_per_state(run, batch, tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    pytest.importorskip("moviepy")
+    args = ["replay", "--run", run, "--policy", "expert", "--case", "unseen-a150-v50", "--video"]
+    assert main([*map(str, args), "--batch", str(batch), "--out", str(tmp_path)]) == 0
+    states = len(ET.parse(tmp_path / "expert_unseen-a150-v50.fcd.xml").getroot().findall("timestep"))
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "expert_unseen-a150-v50.mp4"))
+    assert frames == states and seconds == pytest.approx(states / 10, abs=0.2)
+
+
+def test_replay_video_without_moviepy_is_one_line_and_exit_2(run, batch, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "moviepy", None)
+    args = ["replay", "--run", run, "--policy", "expert", "--case", "unseen-a150-v50", "--video"]
+    assert main([*map(str, args), "--batch", str(batch), "--out", str(tmp_path)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "apprentice-drive[video]" in error, error
+    assert not list(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize(
