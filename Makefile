@@ -2,6 +2,7 @@
 VENV ?= .venv
 BIN := $(VENV)/bin
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels)
+EXTRAS ?= dev,sb3,video,parquet
 
 .PHONY: setup train test test-all lint format bench clean report
 CONFIG ?= configs/default.toml
@@ -10,7 +11,7 @@ setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[dev]'
+	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[$(EXTRAS)]'
 	touch $@
 
 train: setup
@@ -34,7 +35,7 @@ bench: $(VENV)/.bench-installed
 	$(BIN)/python bench/run.py
 
 $(VENV)/.bench-installed: $(VENV)/.installed
-	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[dev,bench]'
+	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[$(EXTRAS),bench]'
 	touch $@
 
 report: setup

@@ -48,7 +48,6 @@ import numpy as np
 import pandas as pd
 import torch
 from torch import nn
-from tqdm import tqdm
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
 from agent.noise import NOISE_SIDES, GaussianPedalNoise
@@ -57,6 +56,7 @@ from irl.reward import Reward, WeightedReward
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import atomic_write, write_json
+from sumo_net.progress import progress_bar
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory, success
 
@@ -441,9 +441,7 @@ def _run_episodes(
     """
     layers = linear_layers(run.learner.actor)
     streak = _streak([row["greedy_success"] for row in run.log])
-    bar = tqdm(
-        total=config.max_episodes, initial=len(run.log), desc="DDPG", unit="ep", disable=not progress
-    )
+    bar = progress_bar(config.max_episodes, "DDPG", "ep", disable=not progress, initial=len(run.log))
     try:
         while len(run.log) < config.max_episodes and not (
             config.stop_at_streak and streak >= config.success_streak

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from irl.girl import jacobian
 from irl.girl_inputs import pad
@@ -32,6 +31,7 @@ from irl.reward import Reward
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
+from sumo_net.progress import progress_bar
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.trajectory import Trajectory, success
 
@@ -179,9 +179,7 @@ def train_reinforce(
     if resume and state_file.exists():
         policy, log = _load_checkpoint(state_file, policy, adam)
     write_json(out / "config.json", {"reinforce": asdict(config), "reward": reward.as_dict()})
-    bar = tqdm(
-        total=config.max_iterations, initial=len(log), desc="REINFORCE", unit="it", disable=not progress
-    )
+    bar = progress_bar(config.max_iterations, "REINFORCE", "it", disable=not progress, initial=len(log))
     with RolloutPool(config.workers) as pool:
         while len(log) < config.max_iterations and not (
             config.stop_when_converged and _converged(log, config)

@@ -15,6 +15,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +25,10 @@ from apprentice.config import load_config
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, locked, remove_partials, write_csv, write_json
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_CONFIG = ROOT / "configs" / "default.toml"
+CONFIGS = Path(str(resources.files("apprentice") / "configs"))
+"""The shipped configs and evaluation batches: package data (`apprentice/configs`, a link to the source
+tree's `configs/`), so an installed package finds them as an editable one does."""
+DEFAULT_CONFIG = CONFIGS / "default.toml"
 STAGES = ("demos", "policy", "girl", "reinforce", "ddpg", "summary")
 
 
@@ -204,7 +207,7 @@ def train(
     """
     config_path = Path(config_path)
     config = load_config(config_path)
-    folder = Path(run_dir) if run_dir is not None else ROOT / "runs" / config["run"]["name"]
+    folder = Path(run_dir) if run_dir is not None else Path("runs") / config["run"]["name"]
     folder.mkdir(parents=True, exist_ok=True)
     with locked(folder, wait=False, what="run folder"):
         remove_partials(folder)

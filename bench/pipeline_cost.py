@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 
 from apprentice.config import load_config
+from apprentice.evaluation.batch import DEFAULT_BATCH
 from apprentice.pipeline import (
     DEFAULT_CONFIG,
-    ROOT,
     STAGES,
     Run,
     stage_ddpg,
@@ -26,8 +26,6 @@ from irl.demos.dataset import DemoSet
 from irl.expert_fit import fit_expert
 from irl.girl import recover
 from irl.girl_inputs import GIRL_GAMMA, girl_inputs
-
-DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
 
 
 def make_train(folder: Path) -> dict[str, float]:

@@ -22,10 +22,10 @@ from functools import partial
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
-from tqdm import tqdm
 
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError
+from sumo_net.progress import progress_bar
 from sumo_net.trajectory import Trajectory
 
 Item = TypeVar("Item")
@@ -202,7 +202,7 @@ class RolloutPool:
         """
         results: list[Result] = []
         futures: list[Future] = []
-        bar = tqdm(total=len(items), desc=progress, unit="ep", disable=progress is None)
+        bar = progress_bar(len(items), progress, "ep", disable=progress is None)
         try:
             calls: Iterable[Result]
             if self._executor is None:

@@ -37,7 +37,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     train = commands.add_parser("train", help="the pipeline: demos → policy → girl → reinforce → ddpg")
     train.add_argument("stage", nargs="?", default="all", choices=["all", *STAGES])
     train.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="TOML config")
-    train.add_argument("--run", dest="run_dir", type=Path, help="run folder (default runs/<run.name>)")
+    train.add_argument("--run", dest="run_dir", type=Path, help="run folder (default ./runs/<run.name>)")
     train.add_argument("--resume", action="store_true", help="continue REINFORCE/DDPG from checkpoints")
     train.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
     train.set_defaults(run=_train)

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from apprentice.pipeline import ROOT
+from apprentice.pipeline import CONFIGS
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import is_safe_name
@@ -25,7 +25,7 @@ from sumo_net.files import is_safe_name
 KMH = 1.0 / 3.6
 """m/s per km/h: batch files and tables speak km/h, everything inside m/s."""
 
-DEFAULT_BATCH = ROOT / "configs" / "batches" / "default.toml"
+DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
 
 
 @dataclass(frozen=True)

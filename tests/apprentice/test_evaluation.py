@@ -104,6 +104,16 @@ def test_metrics_have_the_expected_columns(evaluated):
     assert set(states) == {"road-60", "unseen-a150-v50"} and states["road-60"].shape[1] == 7
 
 
+def test_metrics_parquet_holds_the_csv_table(evaluated):
+    pytest.importorskip("pyarrow")
+    import pandas as pd
+
+    csv = load_metrics(evaluated["two"] / "metrics.csv")
+    parquet = pd.read_parquet(evaluated["two"] / "metrics.parquet")
+    assert list(parquet.columns) == list(csv.columns) and len(parquet) == len(csv) > 0
+    assert np.allclose(parquet["stop_distance_m"], csv["stop_distance_m"], equal_nan=True)
+
+
 def test_same_numbers_twice_and_with_one_or_two_workers(evaluated):
     for name in ("metrics.csv", "style_cases.csv", "summary.csv"):
         one, two, again = ((evaluated[k] / name).read_text() for k in ("one", "two", "again"))
