@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 import warnings
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +69,8 @@ class Simulation:
         self.kind = kind
         self.extra_args = extra_args
         self.closed = False
+        # a sumo process left open at interpreter exit would print "peer shutdown" errors: close it
+        self._close = weakref.finalize(self, api.close) if api is not libsumo else api.close
 
     def load(self, args: list[str]) -> None:
         """Restart the simulation with these options (SUMO's command line without the binary)."""
@@ -79,7 +82,7 @@ class Simulation:
         if self.closed:
             return
         self.closed = True
-        self.api.close()
+        self._close()
         if _libsumo_holder is self:
             _libsumo_holder = None
 
