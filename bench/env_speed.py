@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,28 @@ def env_steps_per_second(episodes: int, policy: Policy = ConstantPedal(0.0)) -> 
     """Steps per second of StopSignEnv driven by `policy` (its cost included), resets included; and
     the step count. Episodes start at the default 60 km/h."""
     env = StopSignEnv()
+    try:
+        return _steps_per_second(env, episodes, policy)
+    finally:
+        env.close()
+
+
+def traci_steps_per_second(episodes: int) -> tuple[float, int]:
+    """`env_steps_per_second` (constant pedal) of a process's second env, the one on TraCI."""
+    first = StopSignEnv()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the TraCI cost, said once
+            second = StopSignEnv()
+        try:
+            return _steps_per_second(second, episodes, ConstantPedal(0.0))
+        finally:
+            second.close()
+    finally:
+        first.close()
+
+
+def _steps_per_second(env: StopSignEnv, episodes: int, policy: Policy) -> tuple[float, int]:
     action = np.zeros(1, dtype=np.float32)
     rng = np.random.default_rng(0)
     steps = 0
@@ -41,9 +64,7 @@ def env_steps_per_second(episodes: int, policy: Policy = ConstantPedal(0.0)) -> 
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
             steps += 1
-    elapsed = time.perf_counter() - start
-    env.close()
-    return steps / elapsed, steps
+    return steps / (time.perf_counter() - start), steps
 
 
 def raw_steps_per_second(episodes: int, pedal: float = 0.0) -> tuple[float, int]:

@@ -30,6 +30,7 @@ from bench.env_speed import (
     raw_steps_per_second,
     reinforce_iteration_seconds,
     reset_drift,
+    traci_steps_per_second,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -58,6 +59,7 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
         ("env steps/s, constant pedal (resets included)", f"{env['env_steps_per_s']:,.0f}", "≥ 15,000"),
         ("env steps/s, the trained DDPG acting", f"{env['ddpg_steps_per_s']:,.0f}", "≥ 15,000"),
         ("raw libsumo loop, same calls", f"{env['raw_libsumo_steps_per_s']:,.0f}", ""),
+        ("env steps/s on TraCI (a process's second env)", f"{env['traci_steps_per_s']:,.0f}", ""),
         ("env / raw (constant pedal)", f"{env['ratio']:.2f}", "≥ 0.5"),
         ("env with DDPG / raw", f"{env['ddpg_ratio']:.2f}", "≥ 0.5"),
         *scaling_rows("rollout pool", "episodes/s", pool, "episodes_per_s", 1),
@@ -172,10 +174,12 @@ def main() -> None:
         env_rate, env_steps = env_steps_per_second(episodes=200)
         ddpg_rate, _ = env_steps_per_second(200, DDPGPolicy.load(trained / DDPG_POLICY))
         raw_rate, _ = raw_steps_per_second(episodes=200)
+        traci_rate, _ = traci_steps_per_second(episodes=200)
         results["env"] = {
             "env_steps_per_s": env_rate,
             "ddpg_steps_per_s": ddpg_rate,
             "raw_libsumo_steps_per_s": raw_rate,
+            "traci_steps_per_s": traci_rate,
             "ratio": env_rate / raw_rate,
             "ddpg_ratio": ddpg_rate / raw_rate,
             "steps": env_steps,
