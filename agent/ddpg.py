@@ -121,8 +121,11 @@ class DDPGConfig:
     """Training episodes at most (the paper's curves end near 200; `make train` must fit in minutes)."""
     success_streak: int = 20
     """Consecutive greedy successes that count as solved (`DDPGResult.solved_episode`)."""
-    stop_at_streak: bool = True
-    """Stop training once solved: later episodes only risk drifting away from a policy that works."""
+    patience: int = 50
+    """Once solved, training goes on until `patience` episodes bring no better greedy return among the
+    greedy successes (or `max_episodes`); the policy is the actor of the best one. 0 stops at the streak.
+    The first policy that solves crawls; more episodes approach the reward's exact optimum
+    (`bench/reward_candidates.md`)."""
     checkpoint_every: int = 25
     """Episodes between checkpoints (`ddpg.pt`); one is also written at the end."""
     initial_speed: float = 60.0 / 3.6
@@ -332,7 +335,8 @@ class DDPGResult:
     log: pd.DataFrame
     """One row per episode, `LOG_COLUMNS` (also `ddpg_log.csv`)."""
     policy: DDPGPolicy
-    """The actor after the last episode (also `ddpg_policy.pt`)."""
+    """The actor of the best greedy success (`DDPGConfig.patience`), or after the last episode if none
+    succeeded (also `ddpg_policy.pt`)."""
     solved_episode: int | None
     """The first episode of the first `success_streak` consecutive greedy successes, or None."""
 
@@ -369,6 +373,13 @@ class TrainingState:
         self.noise_rng, self.batch_rng, self.start_rng = self.rngs
         self.noise = GaussianPedalNoise(config.noise_std, config.noise_decay, config.noise_side)
         self.log: list[dict[str, Any]] = []  # a row per episode run, `LOG_COLUMNS`
+        self.best_actor: dict[str, torch.Tensor] | None = None
+        """The actor's weights after the episode whose greedy success had the best return so far."""
+
+    def keep_if_best(self, row: dict[str, Any]) -> None:
+        """Remember the actor if this episode's greedy run succeeded with the best return yet."""
+        if row["greedy_success"] and row["episode"] == best_episode(self.log):
+            self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -377,6 +388,7 @@ class TrainingState:
             "rngs": [rng.bit_generator.state for rng in self.rngs],
             "noise": self.noise.state_dict(),
             "log": self.log,
+            "best_actor": self.best_actor,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -386,6 +398,26 @@ class TrainingState:
             rng.bit_generator.state = rng_state
         self.noise.load_state_dict(state["noise"])
         self.log = list(state["log"])
+        self.best_actor = state["best_actor"]
+
+
+def best_episode(log: list[dict[str, Any]]) -> int | None:
+    """The episode (1-based) whose greedy run succeeded with the highest return (the first on ties)."""
+    successes = [row for row in log if row["greedy_success"]]
+    if not successes:
+        return None
+    return max(successes, key=lambda row: (row["greedy_return"], -row["episode"]))["episode"]
+
+
+def finished(log: list[dict[str, Any]], config: DDPGConfig) -> bool:
+    """Training ends at `max_episodes`, or once solved and `patience` episodes past the best one."""
+    if len(log) >= config.max_episodes:
+        return True
+    solved = solved_episode([row["greedy_success"] for row in log], config.success_streak)
+    if solved is None:
+        return False
+    best = best_episode(log)
+    return len(log) - max(best, solved + config.success_streak - 1) >= config.patience
 
 
 def train_ddpg(
@@ -420,7 +452,10 @@ def train_ddpg(
         torch.set_num_threads(threads)
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
     solved = solved_episode(table["greedy_success"].tolist(), config.success_streak)
-    about = {**record, "episodes": len(run.log), "solved_episode": solved}
+    best = best_episode(run.log)
+    about = {**record, "episodes": len(run.log), "solved_episode": solved, "policy_episode": best}
+    if run.best_actor is not None:
+        run.learner.actor.load_state_dict(run.best_actor)
     policy = DDPGPolicy.from_layers(linear_layers(run.learner.actor), about)
     policy.save(out / "ddpg_policy.pt")
     return DDPGResult(table, policy, solved)
@@ -443,15 +478,14 @@ def _run_episodes(
     streak = _streak([row["greedy_success"] for row in run.log])
     bar = progress_bar(config.max_episodes, "DDPG", "ep", disable=not progress, initial=len(run.log))
     try:
-        while len(run.log) < config.max_episodes and not (
-            config.stop_at_streak and streak >= config.success_streak
-        ):
+        while not finished(run.log, config):
             episode = len(run.log) + 1
             started = time.perf_counter()
             row = _training_episode(run, env, layers, config, episode)
             row.update(_greedy_episode(env, layers, config, episode))
             row["seconds"] = time.perf_counter() - started
             run.log.append(row)
+            run.keep_if_best(row)
             _append_log(out / "ddpg_log.csv", row)
             streak = streak + 1 if row["greedy_success"] else 0
             if episode % config.checkpoint_every == 0:

@@ -7,7 +7,7 @@ stop in front of the sign (`stop`, ϕ1), keep to the limit (`speed`, ϕ2), drive
 
 - `paper`: the paper's equations. Its hinges ϕ2 and ϕ3 are exactly 0 on ordinary driving, so their GIRL
   Jacobian columns vanish on a driver that never speeds or brakes hard (docs/design.md's known failure).
-- `smooth`: the same intentions with terms that vary on every step (IDM's free-road term for speed, a
+- `smooth`: the same intentions with terms that vary on every step (a power of v/v_lim for speed, a
   quadratic for comfort), so that each column carries information.
 - `braking`: `smooth` with comfort charged on braking only, −(min(0, a)/g)², a candidate: under it the
   expert is closer to stationary (`bench/feature_screen.md`).
@@ -77,8 +77,10 @@ class RewardConfig:
     """Comfort limit of the paper's ϕ3 as a share of g (the paper's 0.5 g)."""
     g: float = G
     """Gravitational acceleration (m/s²)."""
-    speed_exponent: float = 4.0
-    """Exponent of the `smooth` speed term −(v/v_lim)^p (IDM's free-road exponent δ = 4)."""
+    speed_exponent: float = 8.0
+    """Exponent p of the `smooth` speed term −(v/v_lim)^p. 8, not IDM's free-road δ = 4: the exact
+    optimum of GIRL's ω under p = 4 holds a start above the limit (16 % over from 70 km/h), under p = 8
+    it settles to the limit in 3 s like the demonstrator (`bench/reward_optimum.md`)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -149,7 +151,7 @@ def _paper(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> 
 
 def _smooth(v: Value, a: Value, d_stop: Value, v_lim: Value, c: RewardConfig) -> tuple[Value, ...]:
     ratio = abs(v) / v_lim
-    speed = -(ratio**c.speed_exponent)  # docs/design.md `smooth` ϕ2 = −(v/v_lim)⁴, IDM's free-road term
+    speed = -(ratio**c.speed_exponent)  # docs/design.md `smooth` ϕ2 = −(v/v_lim)^p, p = 8 by default
     a_g = a / c.g
     comfort = -(a_g * a_g)  # docs/design.md `smooth` ϕ3 = −(a/g)²
     return _stop(v, d_stop, c), speed, comfort

@@ -44,7 +44,10 @@ class GirlSettings:
     """How GIRL is run: reward features, gradient source, estimator, bootstrap resamples and mode."""
 
     features: str = "smooth"
-    source: str = "demos"
+    source: str = "rollouts"
+    """`rollouts` (on-policy episodes of θ_E) by default, not the paper's `demos`: the demonstrations are
+    not samples of θ_E, and the exact optimum of their ω drives like none of the styles
+    (`bench/reward_optimum.md`)."""
     estimator: str = "gpomdp"
     bootstrap: int = 100
     seed: int = 0

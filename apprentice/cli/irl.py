@@ -67,8 +67,9 @@ def add_commands(irl_commands) -> None:
     fit.add_argument(
         "--source",
         choices=["demos", "rollouts"],
-        default="demos",
-        help="gradient source: the recorded demonstrations, or fresh rollouts of the expert policy",
+        default="rollouts",
+        help="gradient source (default rollouts): fresh rollouts of the expert policy (on-policy), or "
+        "the recorded demonstrations (the paper's batch setting, off-policy for a SUMO driver)",
     )
     fit.add_argument("--estimator", choices=["gpomdp", "reinforce"], default="gpomdp")
     fit.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples over episodes")

@@ -8,6 +8,7 @@ import pickle
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -23,6 +24,8 @@ from agent.ddpg import (
     Learner,
     NStepWriter,
     ReplayMemory,
+    best_episode,
+    finished,
     linear_layers,
     solved_episode,
     train_ddpg,
@@ -80,6 +83,26 @@ def test_one_step_target_is_the_papers():
     writer.add([1.0] * 9, -0.5, -55.0, [2.0] * 9, terminated=True, truncated=False)
     np.testing.assert_allclose(memory.reward[:2, 0], [-0.7, -55.0])
     np.testing.assert_allclose(memory.discount[:2, 0], [0.99, 0.0])
+
+
+def _log(greedy: list[tuple[bool, float]]) -> list[dict]:
+    """Log rows with these (greedy_success, greedy_return), episodes 1, 2, …"""
+    return [
+        {"episode": i + 1, "greedy_success": ok, "greedy_return": ret}
+        for i, (ok, ret) in enumerate(greedy)
+    ]
+
+
+def test_the_best_episode_is_the_best_greedy_success_and_patience_counts_from_it():
+    log = _log([(False, -1.0), (True, -9.0), (True, -5.0), (False, -0.1), (True, -5.0), (True, -7.0)])
+    assert best_episode(log) == 3  # the failure's higher return does not count; ties keep the first
+    assert best_episode(_log([(False, -1.0)])) is None
+    config = DDPGConfig(success_streak=2, patience=3, max_episodes=100)
+    assert not finished(log[:5], config)  # solved at 2 (streak 2–3), best 3: 2 episodes since
+    assert finished(log, config)  # 3 episodes past the best
+    assert finished(log[:3], replace(config, patience=0))  # patience 0 stops at the streak
+    assert not finished(_log([(False, 0.0)] * 5), config)
+    assert finished(_log([(False, 0.0)] * 5), replace(config, max_episodes=5))
 
 
 def test_solved_episode():
