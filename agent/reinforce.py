@@ -31,6 +31,7 @@ from irl.reward import Reward
 from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
+from sumo_net.pools import make_pool
 from sumo_net.progress import progress_bar
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.trajectory import Trajectory, success
@@ -180,7 +181,7 @@ def train_reinforce(
         policy, log = _load_checkpoint(state_file, policy, adam)
     write_json(out / "config.json", {"reinforce": asdict(config), "reward": reward.as_dict()})
     bar = progress_bar(config.max_iterations, "REINFORCE", "it", disable=not progress, initial=len(log))
-    with RolloutPool(config.workers) as pool:
+    with make_pool(config.workers) as pool:
         while len(log) < config.max_iterations and not (
             config.stop_when_converged and _converged(log, config)
         ):

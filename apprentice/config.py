@@ -27,12 +27,18 @@ MAX_WORKERS_PER_CORE = 4
 
 @dataclass(frozen=True)
 class RunSection:
-    """`[run]`: the run folder's name (under runs/) and the rollout worker processes (0: in-process)."""
+    """`[run]`: the run folder's name (under runs/), the rollout workers (0: in-process), and where
+    they run: `backend` "local" (processes here) or "ray" (actors), Ray at `address` (README)."""
 
     name: str = "default"
     workers: int = 2
+    backend: str = "local"
+    address: str = ""
 
     def __post_init__(self) -> None:
+        from sumo_net.pools import Backend
+
+        Backend(self.backend, self.address)
         if not is_safe_name(self.name):
             raise ValueError(f"name {self.name!r} must be a plain folder name (letters, digits, . _ -)")
         most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)

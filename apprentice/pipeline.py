@@ -24,6 +24,7 @@ import pandas as pd
 from apprentice.config import load_config
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, locked, remove_partials, write_csv, write_json
+from sumo_net.pools import Backend, use_backend
 
 CONFIGS = Path(str(resources.files("apprentice") / "configs"))
 """The shipped configs and evaluation batches: package data (`apprentice/configs`, a link to the source
@@ -156,12 +157,13 @@ def policy_files(run: Run) -> dict[str, Path]:
 
 def stage_summary(run: Run) -> None:
     from agent.policies import load_policy
-    from sumo_net.rollout import Case, RolloutPool
+    from sumo_net.pools import make_pool
+    from sumo_net.rollout import Case
     from sumo_net.trajectory import success
 
     speeds = [float(s) for s in run.config["summary"]["speeds_kmh"]]
     records = []
-    with RolloutPool(run.workers) as pool:
+    with make_pool(run.workers) as pool:
         for name, path in policy_files(run).items():
             cases = [Case(kmh / 3.6, seed=i, scenario=run.scenario) for i, kmh in enumerate(speeds)]
             for kmh, trajectory in zip(speeds, pool.run(load_policy(path), cases), strict=True):
@@ -202,14 +204,18 @@ def train(
     run_dir: str | Path | None = None,
     resume: bool = False,
     force: bool = False,
+    backend: Backend | None = None,
 ) -> Run:
     """Run `stages` in order, skipping those whose inputs did not change since they last ran.
 
     The whole config is checked before the run folder is touched; the folder is then locked (a second
-    `train` on it refuses at once) and the temporary files of a killed earlier run are removed.
+    `train` on it refuses at once) and the temporary files of a killed earlier run are removed. The
+    pools run on `backend` (None: the config's `[run] backend`).
     """
     config_path = Path(config_path)
     config = load_config(config_path)
+    backend = backend or Backend(config["run"]["backend"], config["run"]["address"])
+    backend.check()
     folder = Path(run_dir) if run_dir is not None else Path("runs") / config["run"]["name"]
     folder.mkdir(parents=True, exist_ok=True)
     with locked(folder, wait=False, what="run folder"):
@@ -217,7 +223,8 @@ def train(
         text = config_path.read_text()
         atomic_write(folder / "config.toml", lambda f: f.write(text))
         run = Run(folder, config)
-        timings = _run_stages(run, stages, resume, force)
+        with use_backend(backend):
+            timings = _run_stages(run, stages, resume, force)
     if timings:
         print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), file=sys.stderr)
     return run

@@ -36,6 +36,7 @@ from irl.reward_fit import fit_girl
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
 from sumo_net.metrics import STYLE_METRICS, style_values
+from sumo_net.pools import make_pool
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
@@ -251,7 +252,7 @@ def validate(
     `make train`); `round_trip_iterations`: the reward round trip's, run in full; `ddpg_episodes`:
     DDPG's budget from scratch in the behaviour round trip (it stops once solved, as in `make train`)."""
     out = Path(out)
-    with RolloutPool(workers) as pool:
+    with make_pool(workers) as pool:
         rewards = reward_round_trip(pool, out, round_trip_iterations, samples, seed)
         behaviour = behaviour_round_trip(pool, out, iterations, seed, ddpg_episodes)
     write_csv(out / "reward_round_trip.csv", rewards)

@@ -36,6 +36,7 @@ from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_from_rows
 from sumo_net.errors import InputError
+from sumo_net.pools import make_pool
 from sumo_net.rollout import Case, RolloutPool
 from sumo_net.trajectory import success
 
@@ -350,7 +351,7 @@ def fit_checked_expert(
         fit = fit_expert(demos, fit_on)
     except ValueError as error:
         raise InputError(f"{demos_path}: {error}") from None
-    with RolloutPool(workers) as pool:
+    with make_pool(workers) as pool:
         check = stop_check(fit.policy, pool, scenario=scenario or recorded)
     policy = replace(fit.policy, info={**fit.policy.info, "stop_check": check.to_dict(orient="records")})
     return CheckedExpert(fit, policy, check)

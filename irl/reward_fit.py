@@ -29,7 +29,7 @@ from irl.reward_features import (
     check_feature_set,
 )
 from sumo_net.errors import InputError
-from sumo_net.rollout import RolloutPool
+from sumo_net.pools import make_pool
 
 PIN_WIDTH = 0.25
 """A weight whose 5–95 % bootstrap interval is wider than this is not pinned by the data."""
@@ -118,7 +118,7 @@ def fit_reward(
     demos = DemoSet.load(demos_path)
     check_recorded_scenario(demos_path, demos.meta)
     policy = LinearGaussianPolicy.load(policy_path) if policy_path else fit_expert(demos).policy
-    with RolloutPool(workers if settings.source == "rollouts" else 0) as pool:
+    with make_pool(workers if settings.source == "rollouts" else 0) as pool:
         inputs = girl_inputs(
             demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed
         )

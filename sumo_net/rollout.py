@@ -90,19 +90,26 @@ class WorkerError(RuntimeError):
     does not pickle (its type name and message come instead), or the worker process died."""
 
 
+LostItem = Callable[[Any, str], Any]
+"""`on_lost(item, message)`: the result that stands for an item whose worker process died running it."""
+
 _worker_env: StopSignEnv | None = None
 _worker_step_length = 0.1
+_worker_started: Any = None
+"""The pool's queue of the items its workers start (their indices): after a worker dies, the items
+started but unfinished are the ones it may have been running."""
 
 
-def _init_worker(step_length: float) -> None:
+def _init_worker(step_length: float, started: Any = None) -> None:
     """Set up a worker process: its env's step length (s), and its env closed when it exits.
 
     Ctrl-C reaches every process of the terminal's group; the workers ignore it (here, and from their
     start: `_sigint_ignored`) so that the parent alone stops the pool: it cancels what is queued and
     lets the running episodes finish.
     """
-    global _worker_step_length
+    global _worker_step_length, _worker_started
     _worker_step_length = step_length
+    _worker_started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     atexit.register(_close_worker_env)
 
@@ -145,13 +152,16 @@ def _portable(error: Exception) -> Exception:
         return InputError(str(error)) if isinstance(error, InputError) else WorkerError(message)
 
 
-def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any) -> Any:
-    """Run `fn(env, item)` with this worker process's env (created on first use).
+def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any, index: int = -1) -> Any:
+    """Run `fn(env, item)` with this worker process's env (created on first use); `index` (≥ 0) goes
+    to the pool's queue of started items first.
 
     Any exception goes back to the parent: as itself when it pickles, else as `_portable`'s stand-in
     (chained to the original, whose traceback the parent then shows as the remote traceback).
     """
     global _worker_env
+    if index >= 0 and _worker_started is not None:
+        _worker_started.put(index)
     try:
         if _worker_env is None:
             _worker_env = StopSignEnv(step_length=_worker_step_length)
@@ -168,7 +178,8 @@ class RolloutPool:
 
     `workers=0` runs in this process (handy for debugging; it needs this process's SUMO to be free).
     Use as a context manager, or call `close()`. A worker's exception is raised by `map` (noted with
-    the item it came from); a worker that dies (killed, out of memory) raises `WorkerError`.
+    the item it came from); a worker that dies (killed, out of memory) raises `WorkerError`, or, with
+    `on_lost`, fails its item alone (`sumo_net.pools` makes this pool or a `RayPool` by the backend).
     """
 
     def __init__(self, workers: int = 2, step_length: float = 0.1) -> None:
@@ -178,28 +189,39 @@ class RolloutPool:
         self.step_length = step_length
         self._local: StopSignEnv | None = None
         self._executor: ProcessPoolExecutor | None = None
+        self._started: Any = None
         if workers > 0:
-            self._executor = ProcessPoolExecutor(
-                workers,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_init_worker,
-                initargs=(step_length,),
-            )
-            with _sigint_ignored():
-                for _ in range(workers):
-                    self._executor.submit(_start_worker)
+            self._started = multiprocessing.get_context("spawn").SimpleQueue()
+            self._start_executor()
+
+    def _start_executor(self) -> None:
+        """Start the worker processes (all at once, rather than on demand)."""
+        self._executor = ProcessPoolExecutor(
+            self.workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(self.step_length, self._started),
+        )
+        with _sigint_ignored():
+            for _ in range(self.workers):
+                self._executor.submit(_start_worker)
 
     def map(
         self,
         fn: Callable[[StopSignEnv, Item], Result],
         items: Sequence[Item],
         progress: str | None = None,
+        on_lost: LostItem | None = None,
     ) -> list[Result]:
         """`[fn(env, item) for item in items]`, each call in some worker's env; results in order.
 
         `fn` must be picklable (a module-level function or a `functools.partial` of one). The first
-        failure cancels the items not yet started and is raised here.
+        failure cancels the items not yet started and is raised here. With `on_lost`, a worker that
+        dies fails only the item it ran (`_map_settled`), whose result is `on_lost(item, message)`.
         """
+        if on_lost is not None and self._executor is not None:
+            with progress_bar(len(items), progress, "ep", disable=progress is None) as bar:
+                return self._map_settled(fn, items, on_lost, bar)
         results: list[Result] = []
         futures: list[Future] = []
         bar = progress_bar(len(items), progress, "ep", disable=progress is None)
@@ -231,6 +253,64 @@ class RolloutPool:
                 future.cancel()
             bar.close()
         return results
+
+    def _map_settled(
+        self, fn: Callable, items: Sequence[Item], on_lost: LostItem, bar: Any
+    ) -> list[Result]:
+        """`map` where a dead worker fails one item: after a break, the items that were running (the
+        suspects: started, unfinished) run again one at a time in fresh workers; one that kills its
+        worker alone is lost. The rest then go on in parallel. Costs at most `workers` serial
+        episodes per death."""
+        results: dict[int, Any] = {}
+        todo = list(range(len(items)))
+        while todo:
+            suspects = self._run_indices(fn, items, todo, results, bar)
+            for index in suspects:
+                if self._run_indices(fn, items, [index], results, bar):
+                    message = "its rollout worker process died running it (killed, out of memory)"
+                    results[index] = on_lost(items[index], message)
+                    bar.update()
+            todo = [index for index in todo if index not in results]
+        return [results[index] for index in range(len(items))]
+
+    def _run_indices(
+        self, fn: Callable, items: Sequence[Any], indices: list[int], results: dict[int, Any], bar: Any
+    ) -> list[int]:
+        """Run `items[i]` for each of `indices` into `results`; after a dead worker, restart the
+        workers and return the items that were running (empty when none died)."""
+        assert self._executor is not None
+        call = partial(_call_in_worker, fn)
+        futures = {index: self._executor.submit(call, items[index], index) for index in indices}
+        broken = False
+        for index, future in futures.items():
+            try:
+                results[index] = future.result()
+                bar.update()
+            except BrokenProcessPool:
+                broken = True
+            except Exception as error:
+                for pending in futures.values():
+                    pending.cancel()
+                error.add_note(f"raised by rollout item {index}: {repr(items[index])[:200]}")
+                raise
+        if not broken:
+            return []
+        started = set()
+        while not self._started.empty():
+            started.add(self._started.get())
+        self._restart()
+        suspects = [index for index in indices if index not in results and index in started]
+        if not suspects:
+            raise WorkerError("the rollout worker processes died before running any item")
+        return suspects
+
+    def _restart(self) -> None:
+        """New worker processes in place of a broken pool's."""
+        assert self._executor is not None
+        self._executor.shutdown(wait=True, cancel_futures=True)
+        while not self._started.empty():
+            self._started.get()
+        self._start_executor()
 
     def run(
         self, policy: Policy, cases: Sequence[Case], progress: str | None = None

@@ -13,7 +13,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from apprentice.cli.backend_options import add_backend_options, chosen_backend
 from sumo_net.errors import InputError
+from sumo_net.pools import use_backend
 
 
 def _policy_names(spec: str | None) -> list[str] | None:
@@ -26,13 +28,17 @@ def _policy_names(spec: str | None) -> list[str] | None:
     return names
 
 
-def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None):
-    """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does."""
+def run_evaluation(
+    run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None, flags=None
+):
+    """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does.
+    The episodes run on the backend of `flags` (`--backend`, `--address`) or of the run's config."""
     from apprentice.evaluation.batch import load_batch
     from apprentice.evaluation.resolve import load_run, resolve_policies
     from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
     run = load_run(run_dir)
+    backend = chosen_backend(flags, run.config["run"])
     batch = load_batch(batch_path)
     policies, notes = resolve_policies(run, names)
     for note in notes:
@@ -45,7 +51,8 @@ def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, wor
     out = out if out is not None else run.path(EVALUATION_DIR)
     names_text = ", ".join(p.name for p in policies)
     print(f"evaluating {names_text} on {len(batch.cases)} cases of {batch.path} ({workers} workers)")
-    evaluation = evaluate(run, batch, policies, out, workers)
+    with use_backend(backend):
+        evaluation = evaluate(run, batch, policies, out, workers)
     columns = ["policy", "family", "cases", "errors", "success_rate", "stop_distance_mean_m"]
     columns += ["peak_abs_a_max_ms2", "peak_overspeed_max", "return_mean"]
     print(evaluation.summary[columns].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
@@ -65,7 +72,7 @@ def _batch(path: Path | None) -> Path:
 
 def _evaluate(args: argparse.Namespace) -> None:
     names = _policy_names(args.policies)
-    run_evaluation(args.run_dir, _batch(args.batch), names, args.out, args.workers)
+    run_evaluation(args.run_dir, _batch(args.batch), names, args.out, args.workers, args)
 
 
 def _report(args: argparse.Namespace) -> None:
@@ -132,6 +139,7 @@ def add_commands(commands) -> None:
     evaluate.add_argument("--batch", type=Path, help=batch_help)
     evaluate.add_argument("--out", type=Path, help="output folder (default RUN/evaluation)")
     evaluate.add_argument("--workers", type=int, help="worker processes (default: the run's config)")
+    add_backend_options(evaluate)
     evaluate.set_defaults(run=_evaluate)
 
     report = commands.add_parser("report", help="HTML and Markdown report of a run's evaluation")

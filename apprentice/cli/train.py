@@ -5,12 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from apprentice.cli.backend_options import add_backend_options, chosen_backend
+
 
 def _train(args: argparse.Namespace) -> None:
+    from apprentice.config import load_config
     from apprentice.pipeline import STAGES, train
 
     stages = list(STAGES) if args.stage == "all" else [args.stage]
-    train(args.config, stages, run_dir=args.run_dir, resume=args.resume, force=args.force)
+    flags = args.backend is not None or args.address is not None
+    backend = chosen_backend(args, load_config(args.config)["run"]) if flags else None
+    train(args.config, stages, args.run_dir, args.resume, args.force, backend)
 
 
 def _validate(args: argparse.Namespace) -> None:
@@ -40,6 +45,7 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     train.add_argument("--run", dest="run_dir", type=Path, help="run folder (default ./runs/<run.name>)")
     train.add_argument("--resume", action="store_true", help="continue REINFORCE/DDPG from checkpoints")
     train.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
+    add_backend_options(train)
     train.set_defaults(run=_train)
 
     check_al = commands.add_parser("validate", help="reward and behaviour round trips of the method")

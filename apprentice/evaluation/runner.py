@@ -48,7 +48,8 @@ from apprentice.pipeline import Run
 from irl.reward import Reward
 from sumo_net.env import StopSignEnv
 from sumo_net.files import write_json
-from sumo_net.rollout import Case, RolloutPool, run_episode
+from sumo_net.pools import make_pool
+from sumo_net.rollout import Case, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import Trajectory
 
@@ -99,14 +100,10 @@ def drive(env: StopSignEnv, item: WorkItem) -> Trajectory:
     return run_episode(env, episode_case, item.spec.policy)
 
 
-def run_item(env: StopSignEnv, item: WorkItem) -> ItemResult:
-    """The worker function: run one item and measure it; a failure becomes an error record.
-
-    Catching every exception here is deliberate: a broken case must not stop the batch, and its
-    record says what went wrong.
-    """
+def _case_record(item: WorkItem) -> dict[str, Any]:
+    """metrics.csv's columns that name an item's policy and case."""
     case = item.case
-    record: dict[str, Any] = {
+    return {
         "policy": item.policy,
         "case_id": case.case_id,
         "family": case.family,
@@ -114,17 +111,35 @@ def run_item(env: StopSignEnv, item: WorkItem) -> ItemResult:
         "approach_m": case.approach,
         "initial_speed_kmh": case.initial_speed / KMH,
     }
+
+
+def _error_result(item: WorkItem, message: str) -> ItemResult:
+    return ItemResult({**error_metrics(), **_case_record(item), "error": " ".join(message.split())})
+
+
+def run_item(env: StopSignEnv, item: WorkItem) -> ItemResult:
+    """The worker function: run one item and measure it; a failure becomes an error record.
+
+    Catching every exception here is deliberate: a broken case must not stop the batch, and its
+    record says what went wrong.
+    """
+    record = _case_record(item)
     try:
         if item.error:
             raise RuntimeError(item.error)
         trajectory = drive(env, item)
     except Exception as error:  # recorded in the results: see the docstring
-        message = " ".join(f"{type(error).__name__}: {error}".split())
-        return ItemResult({**error_metrics(), **record, "error": message})
+        return _error_result(item, f"{type(error).__name__}: {error}")
     record["approach_m"] = float(trajectory["d_stop"][0])
     return ItemResult(
         {**record, **trajectory_metrics(trajectory, item.reward), "error": ""}, trajectory.states
     )
+
+
+def lost_item(item: WorkItem, message: str) -> ItemResult:
+    """The error record of an item whose worker died running it (the pool's `on_lost`): like a case
+    that raised, it is recorded and the batch goes on."""
+    return _error_result(item, f"WorkerError: {message}")
 
 
 # -- the evaluation --------------------------------------------------------------------------------
@@ -223,12 +238,12 @@ def evaluate(
     start = time.perf_counter()
     (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
-    with RolloutPool(workers) as pool:  # first: the workers start while the roads are prepared
+    with make_pool(workers) as pool:  # first: the workers start while the roads are prepared
         cases, build_errors = prepare_scenarios(run, batch.cases)
         style_cases, demo_trajectories = demo_cases(run)
         items = work_items(run, policies, cases, build_errors, style_cases, reward)
         episodes_start = time.perf_counter()
-        results = pool.map(run_item, items, progress="evaluate")
+        results = pool.map(run_item, items, progress="evaluate", on_lost=lost_item)
         episodes_s = time.perf_counter() - episodes_start
     batch_results = results[: len(policies) * len(cases)]
     style_results = results[len(batch_results) : -1]

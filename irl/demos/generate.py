@@ -17,7 +17,7 @@ from irl.demos.dataset import DemoSet, EpisodeInfo, append, demo_meta
 from irl.demos.sumo_drivers import BAD_KINDS, clip_rate, generate, plan_episodes, styles
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.errors import InputError
-from sumo_net.rollout import RolloutPool
+from sumo_net.pools import make_pool
 from sumo_net.scenario import Scenario
 
 
@@ -77,7 +77,7 @@ def generate_demos(
         str(scenario.folder), spec.style, spec.episodes, spec.bad, spec.speeds_kmh, spec.seed
     )
     start = time.perf_counter()
-    with RolloutPool(workers) as pool:
+    with make_pool(workers) as pool:
         trajectories = generate(plan, pool, progress=f"demos ({spec.style})")
     seconds = time.perf_counter() - start
     infos = [
