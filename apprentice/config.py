@@ -168,16 +168,27 @@ def load_config(path: str | Path) -> dict[str, dict[str, Any]]:
         raise InputError(f"{path}: no such config file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"{path}: malformed TOML ({error})") from None
+    return config_from_dict(given, str(path))
+
+
+def config_keys(section: str) -> list[str]:
+    """The keys a config file may give in `[section]` (the pipeline sets the learners' others)."""
+    kind = section_types()[section]
+    return sorted(f.name for f in fields(kind) if f.name not in PIPELINE_SET.get(section, ()))
+
+
+def config_from_dict(given: dict[str, Any], where: str) -> dict[str, dict[str, Any]]:
+    """A config's sections as TOML gave them (`given`), merged over the defaults, every key and value
+    checked; errors are one line starting with `where` (the file)."""
     config = defaults()
     kinds = section_types()
     for section, values in given.items():
         if section not in kinds or not isinstance(values, dict):
-            raise InputError(f"{path}: unknown section [{section}] (known: {', '.join(kinds)})")
-        known = [f.name for f in fields(kinds[section]) if f.name not in PIPELINE_SET.get(section, ())]
-        check_known_keys(values, sorted(known), f"key(s) in [{section}]", str(path))
+            raise InputError(f"{where}: unknown section [{section}] (known: {', '.join(kinds)})")
+        check_known_keys(values, config_keys(section), f"key(s) in [{section}]", where)
         config[section].update(values)
     for section, kind in kinds.items():
-        check_section(kind, config[section], f"{path}: [{section}]")
+        check_section(kind, config[section], f"{where}: [{section}]")
     return config
 
 

@@ -19,6 +19,7 @@ from apprentice.cli import evaluate as evaluate_cli
 from apprentice.cli import features as features_cli
 from apprentice.cli import irl as irl_cli
 from apprentice.cli import scenario as scenario_cli
+from apprentice.cli import sweep as sweep_cli
 from apprentice.cli import train as train_cli
 from sumo_net.errors import InputError
 
@@ -48,6 +49,7 @@ def build_parser() -> Parser:
     irl_cli.add_commands(irl_commands)
     features_cli.add_command(irl_commands)
     evaluate_cli.add_commands(commands)
+    sweep_cli.add_command(commands)
     return parser
 
 

@@ -1,0 +1,146 @@
+"""Running a sweep's trials: each one `apprentice train all` then `apprentice evaluate` in a process of
+its own, in its own run folder, several at once (local: processes here; ray: Ray tasks).
+
+A trial is finished when status.json says so for its config's fingerprint and its evaluation.json
+exists; a rerun skips finished trials and runs the rest, whose pipelines skip their finished stages
+(stages.json) and resume REINFORCE and DDPG from their checkpoints. A trial that fails (a bad config,
+a killed process) is recorded with its error; the other trials go on.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+from apprentice.sweep.grid import Sweep, Trial, toml_text
+from sumo_net.files import atomic_write, locked, write_json
+from sumo_net.progress import progress_bar
+
+STATUS = "status.json"
+TRIAL_LOG = "trial.log"
+
+
+def _die_with_parent() -> None:
+    """In a trial's process (Linux): end it when the sweep that started it dies, even by kill -9, so
+    that no orphan holds its run folder when the sweep resumes."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def run_trial(folder: str, batch: str) -> dict[str, Any]:
+    """Train and evaluate the trial in `folder` (its config.toml there); its output goes to trial.log.
+
+    Returns `{"status": "done" | "failed", "error": ..., "seconds": ...}`: a failure is its command's
+    last line of output (the one-line error), or the signal that ended it.
+    """
+    start = time.perf_counter()
+    run = Path(folder)
+    commands = [
+        ["train", "all", "--config", str(run / "config.toml"), "--run", str(run), "--resume"],
+        ["evaluate", "--run", str(run), "--batch", batch],
+    ]
+    with (run / TRIAL_LOG).open("a") as log:
+        for command in commands:
+            log.write(f"$ apprentice {' '.join(command)}\n")
+            log.flush()
+            code = subprocess.run(
+                [sys.executable, "-m", "apprentice.cli", *command], stdout=log, stderr=log,
+                preexec_fn=_die_with_parent, check=False,
+            ).returncode  # fmt: skip
+            if code != 0:
+                return {"status": "failed", "error": _failure(run / TRIAL_LOG, code)}
+    return {"status": "done", "error": "", "seconds": time.perf_counter() - start}
+
+
+def _failure(log: Path, code: int) -> str:
+    if code < 0:
+        return f"killed by signal {signal.Signals(-code).name}"
+    lines = [line for line in log.read_text(errors="replace").splitlines() if line.strip()]
+    return f"exit code {code}: {lines[-1] if lines else '(no output)'}"
+
+
+def prepare(sweep: Sweep, out: Path) -> dict[str, Any]:
+    """Write the sweep file's copy and every trial's config.toml; the status of the trials so far."""
+    text = sweep.path.read_text()
+    atomic_write(out / "sweep.toml", lambda f: f.write(text))
+    for trial in sweep.trials:
+        (out / trial.name).mkdir(parents=True, exist_ok=True)
+        config = toml_text(trial.config)
+        atomic_write(out / trial.name / "config.toml", lambda f, c=config: f.write(c))
+    status_path = out / STATUS
+    return json.loads(status_path.read_text()) if status_path.exists() else {}
+
+
+def finished(trial: Trial, out: Path, status: dict[str, Any]) -> bool:
+    entry = status.get(trial.name, {})
+    complete = (out / trial.name / "evaluation" / "evaluation.json").is_file()
+    return entry.get("status") == "done" and entry.get("config") == trial.fingerprint and complete
+
+
+def run_trials(sweep: Sweep, out: Path) -> dict[str, Any]:
+    """Run the sweep's unfinished trials (locked: one sweep per folder); returns status.json's data."""
+    out.mkdir(parents=True, exist_ok=True)
+    with locked(out, wait=False, what="sweep folder"):
+        status = prepare(sweep, out)
+        todo = [trial for trial in sweep.trials if not finished(trial, out, status)]
+        skipped = len(sweep.trials) - len(todo)
+        if skipped:
+            print(f"{skipped} of {len(sweep.trials)} trials finished before: skipped")
+        bar = progress_bar(len(todo), "trials", "trial", disable=not todo)
+        runner = _ray_trials if sweep.backend.name == "ray" else _local_trials
+        for trial, result in runner(sweep, out, todo):
+            status[trial.name] = result | {"config": trial.fingerprint, "values": trial.values}
+            write_json(out / STATUS, status)
+            if result["status"] != "done":
+                print(f"trial {trial.name} failed: {result['error']}", file=sys.stderr)
+            bar.update()
+        bar.close()
+    return status
+
+
+def _local_trials(sweep: Sweep, out: Path, todo: list[Trial]) -> Iterator[tuple[Trial, dict]]:
+    """`sweep.parallel` trials at once, each in its own processes here."""
+    batch = str(sweep.batch)
+    with ThreadPoolExecutor(max(1, min(sweep.parallel, len(todo)))) as threads:
+        futures = {threads.submit(run_trial, str(out / t.name), batch): t for t in todo}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def _ray_trials(sweep: Sweep, out: Path, todo: list[Trial]) -> Iterator[tuple[Trial, dict]]:
+    """Each trial a Ray task taking its config's `[run] workers` CPUs (the run folders must be on a
+    file system every node sees); at most `sweep.parallel` at once. A task whose process dies is a
+    failed trial."""
+    import ray
+
+    from sumo_net.ray_pool import connect
+
+    connect(sweep.backend.address, sweep.parallel)
+    waiting, running = list(todo), {}
+    while waiting or running:
+        while waiting and len(running) < sweep.parallel:
+            trial = waiting.pop(0)
+            cpus = max(1, int(trial.config.get("run", {}).get("workers", 2)))
+            task = ray.remote(num_cpus=cpus, max_retries=0)(run_trial)
+            running[task.remote(str((out / trial.name).resolve()), str(sweep.batch.resolve()))] = trial
+        [ready], _ = ray.wait(list(running), num_returns=1)
+        trial = running.pop(ready)
+        try:
+            result = ray.get(ready)
+        except ray.exceptions.RayError as error:
+            message = " ".join(f"{type(error).__name__}: {error}".split())[:300]
+            result = {"status": "failed", "error": message}
+        yield trial, result
+
+
+def trial_folders(out: Path, status: dict[str, Any]) -> dict[str, Path]:
+    """The finished trials' folders by name."""
+    return {name: out / name for name, entry in status.items() if entry.get("status") == "done"}
