@@ -2,8 +2,9 @@
 
 First `make train`'s pipeline runs into a temporary run folder (its stage times are the first figures);
 its policies and reward then serve the rest: the env with a constant pedal and with the trained DDPG
-acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, GIRL and the MLE
-fit, a road family built with netconvert and from its cache (`bench/road_family.py`), REINFORCE
+acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, the evaluation
+batch on a local Ray against the local pool (when Ray is installed; `bench/ray_backend.py`), GIRL and
+the MLE fit, a road family built with netconvert and from its cache (`bench/road_family.py`), REINFORCE
 against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
 when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
 bench/results.md (the tables the README's performance section shows). About 10 minutes on 2 cores.
@@ -54,6 +55,7 @@ def scaling_rows(
 
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
     """(measure, value, target) rows of the speed table."""
+    from bench.ray_backend import rows as ray_rows
     from bench.road_family import rows as road_family_rows
 
     env, pool, drift = results["env"], results["rollout_pool"], results["resets"]
@@ -76,6 +78,7 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
         *scaling_rows("REINFORCE iteration (50 episodes)", "s", it, "seconds", 3),
         *scaling_rows("evaluation batch (default, 4 policies)", "s", ev, "seconds", 1),
         ("… its episodes alone, 2 workers / 1", f"{ev['episodes_speedup']:.2f}", ""),
+        *ray_rows(results.get("ray_backend")),
         ("MLE expert fit, default demos (s)", f"{girl['mle_fit_s']:.2f}", ""),
         (
             f"GIRL, default demos ({girl['girl_1x']['steps']:,} steps) (s)",
@@ -166,6 +169,7 @@ def main() -> None:
     from agent.actor import DDPGPolicy
     from apprentice.pipeline import DDPG_POLICY
     from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
+    from bench.ray_backend import ray_against_local
     from bench.road_family import family_build_seconds
     from irl.demos.dataset import DemoSet
 
@@ -213,6 +217,7 @@ def main() -> None:
             "episodes_seconds_2_workers": episodes2,
             "episodes_speedup": episodes1 / episodes2,
         }
+        results["ray_backend"] = ray_against_local(trained, Path(tmp) / "ray")
         results["girl"] = girl_timing(DemoSet.load(trained / "demos.csv"))
         results["road_family"] = family_build_seconds()
         results["convergence"] = [

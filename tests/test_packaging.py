@@ -38,8 +38,9 @@ def test_an_installed_wheel_finds_its_default_config_and_batch(tmp_path):
 
 
 def test_every_optional_import_is_declared_in_an_extra():
-    """pyarrow (metrics.parquet), moviepy (videos), stable-baselines3 (examples/, bench/)."""
+    """pyarrow (metrics.parquet), moviepy (videos), stable-baselines3 (examples/, bench/), ray (the
+    ray backend)."""
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     specs = [spec for group in extras.values() for spec in group]
     declared = {re.split(r"[<>=\[ ]", spec)[0] for spec in specs}
-    assert {"pyarrow", "moviepy", "stable-baselines3"} <= declared
+    assert {"pyarrow", "moviepy", "stable-baselines3", "ray"} <= declared
