@@ -1,7 +1,9 @@
 """Batch evaluation, the report and replays: columns, reproducibility, failures, bad input."""
 
 import json
+import os
 import shutil
+import signal
 import sys
 import xml.etree.ElementTree as ET
 
@@ -9,7 +11,7 @@ import numpy as np
 import pytest
 
 from apprentice.cli.main import main
-from apprentice.evaluation.batch import DEFAULT_BATCH, load_batch
+from apprentice.evaluation.batch import DEFAULT_BATCH, KMH, load_batch
 from apprentice.evaluation.results import (
     METRIC_COLUMNS,
     load_metrics,
@@ -270,3 +272,24 @@ def test_metrics_of_a_hand_made_episode():
     assert metrics["peak_braking_ms2"] == pytest.approx(0.6 * G)
     assert not metrics["comfort_ok"] and metrics["stopped_in_window"] and not metrics["success"]
     assert np.isnan(metrics["return"])
+
+
+class KillsItsWorkerAt50:
+    """Coasts, but kills its own process at the start of a 50 km/h case (the first observation)."""
+
+    def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
+        if abs(float(obs[0]) - 50.0 * KMH) < 1e-5:  # obs are float32
+            os.kill(os.getpid(), signal.SIGKILL)
+        return 0.0
+
+
+def test_a_worker_killed_mid_episode_fails_only_its_case(run, batch, tmp_path):
+    from apprentice.evaluation.resolve import PolicySpec, load_run
+    from apprentice.evaluation.runner import evaluate
+
+    spec = PolicySpec("killer", "killer", policy=KillsItsWorkerAt50())
+    evaluation = evaluate(load_run(run), load_batch(batch), [spec], tmp_path / "out", workers=2)
+    errors = dict(zip(evaluation.metrics["case_id"], evaluation.metrics["error"], strict=True))
+    assert errors["road-60"] == ""
+    assert errors["unseen-a150-v50"].startswith("WorkerError: ") and "died" in errors["unseen-a150-v50"]
+    assert (tmp_path / "out" / "evaluation.json").is_file()
