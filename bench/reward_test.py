@@ -1,7 +1,8 @@
 """The test of a recovered reward: optimised from scratch, does it drive like its demonstrations?
 
 For each style (normal, aggressive, conservative) and seed: SUMO demonstrations → θ_E → GIRL →
-REINFORCE from θ_E and DDPG from scratch → greedy drives from 30–70 km/h, compared with the style's own
+REINFORCE from θ_E, DDPG from scratch, and the exact optimum of ω (`agent.planner`) → greedy drives
+from 30–70 km/h, compared with the style's own
 demonstrations on the style metrics, in units of the pooled within-style spread
 (`apprentice.round_trips.behaviour_round_trip`); and the return gap, the demonstrators' and the
 policy's mean discounted return under the recovered ω from the same starts. Writes
@@ -75,7 +76,8 @@ def main() -> None:
         f"`{args.objective}` (`irl.girl.reward_weights`), reward features `{args.features}`; "
         "`apprentice.round_trips.behaviour_round_trip` per seed (GIRL on 250 "
         "rollouts of θ_E from 5 start speeds, γ 0.995; REINFORCE from θ_E, DDPG from scratch at GIRL's "
-        "γ, 300 episodes at most; greedy drives from 30–70 km/h in 5 km/h steps). A gap is "
+        "γ, 300 episodes at most, and ω's exact optimum on the road (`agent.planner`); greedy drives "
+        "from 30–70 km/h in 5 km/h steps). A gap is "
         "|policy − own demonstrations| in units of the pooled within-style spread; the target is ≤ 1 "
         "on every metric, and the policy closest to its own style. Returns: mean discounted return "
         "under the recovered ω from the good demonstrations' own starts.",
@@ -92,10 +94,15 @@ def main() -> None:
         ]
         shown = table[list(SHOWN)].rename(columns=SHOWN)
         lines += ["Learned policies:", "", markdown_table(shown, 2), ""]
-    summary = results.groupby("learner").agg(
-        holds=("holds", "sum"), within_one_spread=("within_one_spread", "sum"), rows=("holds", "size")
+    results["return_gap"] = results["return_policy"] - results["return_demonstrations"]
+    summary = results.groupby("learner", sort=False).agg(
+        holds=("holds", "sum"),
+        within_one_spread=("within_one_spread", "sum"),
+        median_largest_gap=("largest_metric_gap", "median"),
+        median_return_gap=("return_gap", "median"),
+        rows=("holds", "size"),
     )
-    lines += ["## Over all seeds", "", markdown_table(summary.reset_index(), 0), ""]
+    lines += ["## Over all seeds", "", markdown_table(summary.reset_index(), 2), ""]
     (HERE / f"{name}.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
