@@ -127,8 +127,9 @@ class DDPGConfig:
     """Episodes between checkpoints (`ddpg.pt`); one is also written at the end."""
     initial_speed: float = 60.0 / 3.6
     """Start speed (m/s) of training and greedy episodes: the paper trains at 60 km/h, the limit."""
-    scenario: str | None = None
-    """Training road (folder or .sumocfg; None: `sumo_net.DEFAULT_SCENARIO`)."""
+    scenario: str | tuple[str, ...] | None = None
+    """Training road (folder or .sumocfg; None: `sumo_net.DEFAULT_SCENARIO`), or several: each training
+    episode draws one (`episode_road`), the greedy evaluations take them in turn."""
     seed: int = 0
     """Seed of everything random: network initialisation, noise, minibatches, starts, SUMO."""
     torch_threads: int = 1
@@ -144,8 +145,10 @@ class DDPGConfig:
                 object.__setattr__(self, name, value)
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "start_speeds", tuple(float(v) for v in self.start_speeds))
-        if self.scenario is not None:
+        if isinstance(self.scenario, str | Path):
             object.__setattr__(self, "scenario", str(self.scenario))
+        elif self.scenario is not None:
+            object.__setattr__(self, "scenario", tuple(str(road) for road in self.scenario))
         if self.learning_starts is None:
             object.__setattr__(self, "learning_starts", self.memory_size)
         if self.noise_side not in NOISE_SIDES:
@@ -340,13 +343,15 @@ class DDPGResult:
 LOG_COLUMNS = (
     "episode", "start_d_stop", "start_speed", "steps", "env_steps", "return", "critic_loss", "noise",
     "outcome", "stop_distance", "greedy_steps", "greedy_return", "greedy_outcome",
-    "greedy_stop_distance", "greedy_success", "greedy_peak_acceleration", "greedy_overspeed", "seconds",
+    "greedy_stop_distance", "greedy_success", "greedy_peak_acceleration", "greedy_overspeed", "road",
+    "greedy_road", "seconds",
 )  # fmt: skip
 """`ddpg_log.csv`, per episode (1-based): the training episode's start (d_stop m, speed m/s), steps, the
 total training steps so far, its return Σγ^k r_k (tail included), the mean critic loss over its updates
 (NaN before learning starts), the noise scale at its end, outcome and final d_stop (m); then the same
 for the greedy evaluation from `initial_speed` that follows it, with `sumo_net.success`'s verdict, its
-peak |a| (m/s²) and overspeed share; and the episode's wall time (s)."""
+peak |a| (m/s²) and overspeed share; the roads (indices into the config's roads, 0 for one road) of the
+training and of the greedy episode; and the episode's wall time (s)."""
 
 WALL_TIME_COLUMNS = ("seconds",)
 """Log columns that differ between identical runs."""
@@ -474,7 +479,8 @@ def _training_episode(
     Algorithm 1: a ← clip(N(μ(s), σ), −1, 1); σ decays once per update (`GaussianPedalNoise`).
     """
     base: StopSignEnv = env.unwrapped
-    options = training_start(config, base.scenario, run.start_rng)
+    road = episode_road(config.seed, episode, "train", len(base.roads))
+    options = training_start(config, base.roads[road], run.start_rng) | {"road": road}
     obs, info = env.reset(seed=_episode_seed(config.seed, episode, "train"), options=options)
     start_state = info["state"]
     writer = NStepWriter(run.memory, config.n_step, config.gamma)
@@ -508,6 +514,7 @@ def _training_episode(
         "noise": run.noise.std,
         "outcome": info["outcome"],
         "stop_distance": float(info["d_final"]),
+        "road": road,
     }
 
 
@@ -533,6 +540,17 @@ def _streak(greedy_success: list[bool]) -> int:
     for ok in greedy_success:
         run = run + 1 if ok else 0
     return run
+
+
+def episode_road(seed: int, episode: int, stream: str, roads: int) -> int:
+    """The road (index) of one episode's training (`train`: drawn uniformly from its own stream of
+    `seed` and the episode) or greedy run (`greedy`: the roads in turn, so that a streak of greedy
+    successes spans them). One road: 0, drawing nothing."""
+    if roads == 1:
+        return 0
+    if stream == "greedy":
+        return (episode - 1) % roads
+    return int(np.random.default_rng([seed, episode, 2]).integers(roads))
 
 
 def _episode_seed(seed: int, episode: int, stream: str) -> int:
@@ -567,10 +585,12 @@ def training_start(config: DDPGConfig, scenario: Scenario, rng: np.random.Genera
 def _greedy_episode(
     env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
 ) -> dict[str, Any]:
-    """Run the actor without noise from the departure at `initial_speed`; its log columns."""
-    options = {"initial_speed": config.initial_speed, "start_position": None}
-    obs, _ = env.reset(seed=_episode_seed(config.seed, episode, "greedy"), options=options)
+    """Run the actor without noise from the departure at `initial_speed` on the episode's greedy road
+    (`episode_road`); its log columns."""
     base: StopSignEnv = env.unwrapped
+    road = episode_road(config.seed, episode, "greedy", len(base.roads))
+    options = {"initial_speed": config.initial_speed, "start_position": None, "road": road}
+    obs, _ = env.reset(seed=_episode_seed(config.seed, episode, "greedy"), options=options)
     states, pedals = [base.state_values], []
     action = np.zeros(1, dtype=np.float32)
     ret, discount = 0.0, 1.0
@@ -593,6 +613,7 @@ def _greedy_episode(
         "greedy_success": bool(verdict.success),
         "greedy_peak_acceleration": verdict.peak_abs_acceleration,
         "greedy_overspeed": verdict.overspeed,
+        "greedy_road": road,
     }
 
 

@@ -75,12 +75,15 @@ class ReinforceConfig:
     reward prefers over `sumo_net.success` (on the paper's ω a better return for a settle
     from 70 km/h that fails). A baseline from its own few episodes shrinks the estimate, which Adam's
     scale-free steps do not feel (both measured: `bench/reinforce_notes.md`)."""
-    scenario: str | None = None
-    """Training road (None: the shipped default)."""
+    scenario: str | tuple[str, ...] | None = None
+    """Training road (None: the shipped default), or several: episode i of an iteration drives road
+    i mod (roads), so each iteration (and each start of `distinct_starts`) covers every road."""
     seed: int = 0
     workers: int = 2
 
     def __post_init__(self) -> None:
+        if self.scenario is not None and not isinstance(self.scenario, str):
+            object.__setattr__(self, "scenario", tuple(str(road) for road in self.scenario))
         if self.distinct_starts == 0:
             return
         repeats, rest = divmod(self.episodes_per_iteration, max(self.distinct_starts, 1))
@@ -98,7 +101,10 @@ class ReinforceConfig:
         else:
             speeds = np.random.default_rng([self.seed, iteration]).uniform(*self.initial_speeds, n)
         first_seed = self.seed * 1_000_003 + iteration * 1000
-        return [Case(float(v0), first_seed + i, self.scenario) for i, v0 in enumerate(speeds)]
+        roads = (
+            [self.scenario] if self.scenario is None or isinstance(self.scenario, str) else self.scenario
+        )
+        return [Case(float(v0), first_seed + i, roads[i % len(roads)]) for i, v0 in enumerate(speeds)]
 
     def baseline_groups(self, cases: list[Case]) -> np.ndarray | None:
         """The episodes' baseline groups: their start speeds with `distinct_starts`, else one group."""
@@ -228,6 +234,7 @@ def _iteration(
             for n, x in zip(("stop", "speed", "comfort"), feature_returns, strict=True)
         },
         "steps": int(sum(len(t) for t in trajectories)),
+        "roads": len({case.scenario for case in cases}),
         "seconds": time.perf_counter() - start,
     }
     return row, gradient

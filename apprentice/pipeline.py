@@ -15,12 +15,13 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from apprentice.config import load_config
+from apprentice.config import load_config, scenario_folders
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, locked, remove_partials, write_csv, write_json
 
@@ -39,14 +40,26 @@ class Run:
     def path(self, name: str) -> Path:
         return self.folder / name
 
-    @property
-    def scenario(self) -> str:
+    @cached_property
+    def scenarios(self) -> list[str]:
+        """The run's road folders (`[scenario]`: one, a list, or a family's roads built through the
+        road cache, `apprentice.config.scenario_folders`)."""
         from sumo_net.env import DEFAULT_SCENARIO
 
         section = self.config["scenario"]
-        if section.get("paths") or section.get("family"):
-            raise InputError("[scenario] paths and family: the pipeline's stages drive one road so far")
-        return section["path"] or str(DEFAULT_SCENARIO)
+        if not (section.get("paths") or section.get("family")):
+            return [section.get("path") or str(DEFAULT_SCENARIO)]
+        return [str(folder) for folder in scenario_folders(section, workers=self.workers)]
+
+    @property
+    def scenario(self) -> str:
+        """The run's first road: its car, its style presets and the evaluation's reference."""
+        return self.scenarios[0]
+
+    @property
+    def roads(self) -> str | tuple[str, ...]:
+        """What the stages' `scenario` takes: the one folder, or every road's folder."""
+        return self.scenario if len(self.scenarios) == 1 else tuple(self.scenarios)
 
     @property
     def workers(self) -> int:
@@ -79,7 +92,7 @@ def stage_demos(run: Run) -> None:
     c = run.config["demos"]
     spec = DemoSpec(
         c["style"], int(c["episodes"]), int(c["bad"]), tuple(c["speeds_kmh"]), int(c["seed"]),
-        run.scenario,
+        run.roads,
     )  # fmt: skip
     out = run.path("demos.csv")
     print(generate_demos(spec, run.workers, out, ["apprentice", *sys.argv[1:]]).describe(out))
@@ -89,13 +102,17 @@ def stage_policy(run: Run) -> None:
     from irl.expert_fit import fit_checked_expert
 
     c = run.config["expert"]
-    expert = fit_checked_expert(run.path("demos.csv"), c["fit_on"], run.workers, run.scenario)
+    expert = fit_checked_expert(run.path("demos.csv"), c["fit_on"], run.workers, run.scenarios)
     expert.policy.save(run.path("expert_policy.npz"))
     write_csv(run.path("expert_check.csv"), expert.check)
     verdict = "passes" if expert.passes else "fails"
     print(f"  expert: R² {expert.fit.r2:.3f}, σ {expert.policy.sigma:.3f}; the stop check {verdict}")
     table = expert.check.to_string(index=False, float_format=lambda x: f"{x:.2f}")
     print("  " + table.replace("\n", "\n  "))
+    if len(run.scenarios) > 1:
+        per_road = expert.check.groupby("road")["success"].agg(["sum", "count"])
+        passed = ", ".join(f"{road}: {int(n)}/{int(m)}" for road, (n, m) in per_road.iterrows())
+        print(f"  stop check successes per road: {passed}")
 
 
 def stage_girl(run: Run) -> None:
@@ -112,7 +129,7 @@ def stage_reinforce(run: Run, resume: bool = False) -> None:
     from irl.policy import LinearGaussianPolicy
     from irl.reward import Reward
 
-    config = ReinforceConfig(**run.config["reinforce"], workers=run.workers, scenario=run.scenario)
+    config = ReinforceConfig(**run.config["reinforce"], workers=run.workers, scenario=run.roads)
     reward = Reward.from_girl(run.path("girl.json"))
     expert = LinearGaussianPolicy.load(run.path("expert_policy.npz"))
     _, log = train_reinforce(config, reward, expert, run.path("reinforce"), resume=resume)
@@ -131,7 +148,7 @@ def stage_ddpg(run: Run, resume: bool = False) -> None:
     # Departure from Table I (γ = 0.99; `[ddpg] gamma = 0.99` restores it): DDPG trains at GIRL's γ,
     # the one under which the expert is optimal for the recovered ω (`bench/ddpg_girl_reward.md`).
     settings = {"gamma": girl_gamma(run.path("girl.json")), **run.config["ddpg"]}
-    config = DDPGConfig(**settings, scenario=run.scenario)
+    config = DDPGConfig(**settings, scenario=run.roads)
     reward = Reward.from_girl(run.path("girl.json"))
     result = train_ddpg(config, reward, run.path("ddpg"), resume=resume)
     ddpg_curves(result.log, run.path("ddpg/fig3_ddpg.png"))
@@ -152,20 +169,26 @@ def policy_files(run: Run) -> dict[str, Path]:
 
 
 def stage_summary(run: Run) -> None:
+    """Each policy from each `[summary]` speed on each of the run's roads (start i on road r has seed
+    r·len(speeds) + i); a `road` column (index into the run's roads) when there are several."""
     from agent.policies import load_policy
     from sumo_net.rollout import Case, RolloutPool
     from sumo_net.trajectory import success
 
     speeds = [float(s) for s in run.config["summary"]["speeds_kmh"]]
+    starts = [(r, kmh) for r in range(len(run.scenarios)) for kmh in speeds]
     records = []
     with RolloutPool(run.workers) as pool:
         for name, path in policy_files(run).items():
-            cases = [Case(kmh / 3.6, seed=i, scenario=run.scenario) for i, kmh in enumerate(speeds)]
-            for kmh, trajectory in zip(speeds, pool.run(load_policy(path), cases), strict=True):
+            cases = [
+                Case(kmh / 3.6, seed=i, scenario=run.scenarios[r]) for i, (r, kmh) in enumerate(starts)
+            ]
+            for (road, kmh), trajectory in zip(starts, pool.run(load_policy(path), cases), strict=True):
                 verdict = success(trajectory)
                 records.append(
                     {
                         "policy": name,
+                        **({"road": road} if len(run.scenarios) > 1 else {}),
                         "start_kmh": kmh,
                         "outcome": trajectory.outcome,
                         "stop_m": trajectory.d_final,
@@ -177,6 +200,9 @@ def stage_summary(run: Run) -> None:
     table = pd.DataFrame.from_records(records)
     write_csv(run.path("summary.csv"), table)
     print("  " + table.to_string(index=False, float_format=lambda x: f"{x:.2f}").replace("\n", "\n  "))
+    if len(run.scenarios) > 1:
+        rates = table.groupby("policy", sort=False)["success"].mean()
+        print("  success over the roads: " + ", ".join(f"{p} {100 * r:.0f} %" for p, r in rates.items()))
 
 
 REINFORCE_POLICY = "reinforce/reinforce_policy.npz"

@@ -32,7 +32,7 @@ import pandas as pd
 from scipy.optimize import minimize
 from scipy.special import log_ndtr
 
-from irl.demos.dataset import DemoSet, check_recorded_scenario
+from irl.demos.dataset import DemoSet, check_recorded_scenario, recorded_roads
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_from_rows
 from sumo_net.errors import InputError
@@ -285,7 +285,7 @@ def fit_expert(
         "rows": fit.n,
         "censored": fit.n_censored,
         "episodes": int(rows["episode"].nunique()),
-        "demos": demos.meta.get("scenario", ""),
+        "demos": ", ".join(road["scenario"] for road in recorded_roads(demos.meta)),
     }
     policy = LinearGaussianPolicy(fit.theta, fit.sigma, features, info=info)
     return ExpertFit(policy, fit.log_likelihood, fit.r2, fit.n, info["episodes"], fit.n_censored)
@@ -294,20 +294,27 @@ def fit_expert(
 def stop_check(
     policy: LinearGaussianPolicy,
     pool: RolloutPool,
-    scenario: str | None = None,
+    scenario: str | Sequence[str] | None = None,
     speeds_kmh: Sequence[float] = CHECK_SPEEDS_KMH,
 ) -> pd.DataFrame:
-    """Roll the deterministic θᵀφ(s) out from each speed: outcome, stop distance, success, per start."""
+    """Roll the deterministic θᵀφ(s) out from each speed on each road (`scenario`: one folder, None
+    for the shipped road, or several): per start, its road (index), outcome, stop distance, success.
+
+    Start i on road r has seed r·len(speeds) + i: one road's starts have the seeds they always had."""
+    roads = [scenario] if scenario is None or isinstance(scenario, str) else list(scenario)
     cases = [
-        Case(initial_speed=kmh / 3.6, seed=i, scenario=scenario) for i, kmh in enumerate(speeds_kmh)
+        Case(initial_speed=kmh / 3.6, seed=r * len(speeds_kmh) + i, scenario=road)
+        for r, road in enumerate(roads)
+        for i, kmh in enumerate(speeds_kmh)
     ]
     trajectories = pool.run(policy.greedy(), cases)
     records = []
-    for kmh, trajectory in zip(speeds_kmh, trajectories, strict=True):
+    for number, trajectory in enumerate(trajectories):
         verdict = success(trajectory)
         records.append(
             {
-                "start_kmh": kmh,
+                "road": number // len(speeds_kmh),
+                "start_kmh": speeds_kmh[number % len(speeds_kmh)],
                 "outcome": trajectory.outcome,
                 "stop_m": trajectory.d_final,
                 "success": verdict.success,
@@ -339,11 +346,11 @@ class CheckedExpert:
 
 
 def fit_checked_expert(
-    demos_path: Path, fit_on: str, workers: int, scenario: str | None = None
+    demos_path: Path, fit_on: str, workers: int, scenario: str | Sequence[str] | None = None
 ) -> CheckedExpert:
     """θ_E fitted on the set at `demos_path`, then the paper's stop check (steps 4–5) on `scenario`
-    (default: the demonstrations' own road): the one service behind `apprentice irl policy` and the
-    pipeline's `policy` stage."""
+    (one folder or several; default: the demonstrations' own roads, every one of them): the one
+    service behind `apprentice irl policy` and the pipeline's `policy` stage."""
     demos = DemoSet.load(demos_path)
     recorded = check_recorded_scenario(demos_path, demos.meta)
     try:
@@ -351,6 +358,6 @@ def fit_checked_expert(
     except ValueError as error:
         raise InputError(f"{demos_path}: {error}") from None
     with RolloutPool(workers) as pool:
-        check = stop_check(fit.policy, pool, scenario=scenario or recorded)
+        check = stop_check(fit.policy, pool, scenario=scenario or recorded or None)
     policy = replace(fit.policy, info={**fit.policy.info, "stop_check": check.to_dict(orient="records")})
     return CheckedExpert(fit, policy, check)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from irl.demos.dataset import DemoSet
+from irl.demos.dataset import DemoSet, recorded_roads
 from irl.policy import LinearGaussianPolicy
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
 from sumo_net.env import STATE_FIELDS
@@ -79,15 +79,16 @@ def inputs_from_episodes(
 
 
 def rollout_cases(demos: DemoSet, seed: int = 0, episodes: int | None = None) -> list[Case]:
-    """Fresh cases in the demonstrations' scenario: `ROLLOUT_STARTS` start speeds evenly spaced over
+    """Fresh cases in the demonstrations' scenarios: `ROLLOUT_STARTS` start speeds evenly spaced over
     their initial speeds (`stratified_speeds`), `episodes` in all (default: as many as there are
-    demonstrations), every case with a new seed."""
+    demonstrations), every case with a new seed. On several roads, case i drives road i mod (roads),
+    so every start speed is spread over the roads."""
     initial = demos.episode_table()["initial_speed"]
     episodes = demos.n_episodes if episodes is None else episodes
     speeds = stratified_speeds(initial.min(), initial.max(), ROLLOUT_STARTS, episodes)
-    scenario = demos.meta.get("scenario")
+    roads = [road["scenario"] for road in recorded_roads(demos.meta)] or [None]
     return [
-        Case(initial_speed=float(v0), seed=seed * 1_000_003 + i, scenario=scenario)
+        Case(initial_speed=float(v0), seed=seed * 1_000_003 + i, scenario=roads[i % len(roads)])
         for i, v0 in enumerate(speeds)
     ]
 

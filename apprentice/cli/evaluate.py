@@ -28,12 +28,11 @@ def _policy_names(spec: str | None) -> list[str] | None:
 
 def run_evaluation(run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None):
     """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does."""
-    from apprentice.evaluation.batch import load_batch
-    from apprentice.evaluation.resolve import load_run, resolve_policies
+    from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch
     from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
     run = load_run(run_dir)
-    batch = load_batch(batch_path)
+    batch = run_batch(run, batch_path)
     policies, notes = resolve_policies(run, names)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
@@ -84,15 +83,20 @@ def _report(args: argparse.Namespace) -> None:
 
 
 def _replay(args: argparse.Namespace) -> None:
-    from apprentice.evaluation.batch import load_batch
     from apprentice.evaluation.replay import replay, write_fcd
-    from apprentice.evaluation.resolve import load_run, prepare_scenarios, resolve_policy, run_reward
+    from apprentice.evaluation.resolve import (
+        load_run,
+        prepare_scenarios,
+        resolve_policy,
+        run_batch,
+        run_reward,
+    )
     from apprentice.evaluation.results import trajectory_metrics
     from apprentice.evaluation.runner import WorkItem
     from apprentice.report.figures import replay_figure
 
     run = load_run(args.run_dir)
-    batch = load_batch(_batch(args.batch))
+    batch = run_batch(run, _batch(args.batch))
     case = batch.case(args.case)
     spec = resolve_policy(run, args.policy)
     (case,), errors = prepare_scenarios(run, [case])

@@ -276,3 +276,23 @@ def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, nu
         raise InputError(f"{path}: {where}: give approach_m (m) or scenario (a folder)")
     road = _road(path, where, table, table["approach_m"])
     return EvalCase(case_id, family, v0, _seed(seed, case_id), road, None)
+
+
+def seen_on_roads(batch: Batch, roads: Sequence[str]) -> Batch:
+    """The batch for a run trained on several roads: those roads are the `seen` family (each from the
+    speeds of the batch's own seen cases, all its speeds when it has none), and the batch's seen cases,
+    on roads the run never drove, count as `unseen`. Case ids `seen-road<r>-v<km/h>` (r: the run's
+    road index), seeds from the batch seed and the id as for every case."""
+    seen = [case for case in batch.cases if case.family == "seen"] or list(batch.cases)
+    speeds = sorted({case.initial_speed for case in seen})
+    added = []
+    for number, folder in enumerate(roads):
+        for v0 in speeds:
+            case_id = f"seen-road{number}-v{v0 / KMH:g}"
+            added.append(EvalCase(case_id, "seen", v0, _seed(batch.seed, case_id), None, str(folder)))
+    relabelled = [
+        EvalCase(c.case_id, "unseen" if c.family == "seen" else c.family, c.initial_speed, c.seed,
+                 c.road, c.scenario)
+        for c in batch.cases
+    ]  # fmt: skip
+    return Batch(batch.path, batch.name, batch.seed, tuple(added + relabelled))

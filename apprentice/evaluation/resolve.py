@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from apprentice.config import defaults, load_config
-from apprentice.evaluation.batch import EvalCase, RoadSpec
+from apprentice.evaluation.batch import Batch, EvalCase, RoadSpec, load_batch, seen_on_roads
 from apprentice.pipeline import Run, policy_files
 from irl.reward import Reward
 from sumo_net.errors import InputError
@@ -35,6 +35,13 @@ def load_run(folder: str | Path) -> Run:
     config_path = folder / "config.toml"
     config = load_config(config_path) if config_path.is_file() else defaults()
     return Run(folder, config)
+
+
+def run_batch(run: Run, path: str | Path) -> Batch:
+    """The batch file at `path` as the run sees it: on a run of several roads, those roads are the
+    seen family (`seen_on_roads`); a run on one road takes the batch as it is."""
+    batch = load_batch(path)
+    return seen_on_roads(batch, run.scenarios) if len(run.scenarios) > 1 else batch
 
 
 def prepare_scenarios(run: Run, cases: Sequence[EvalCase]) -> tuple[list[EvalCase], dict[str, str]]:

@@ -149,7 +149,7 @@ def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
     own trajectories (to be measured by `trajectory_metrics` like every policy). Empty without
     demos.csv.
     """
-    from irl.demos.dataset import DemoSet, episode_trajectory
+    from irl.demos.dataset import DemoSet, episode_trajectory, recorded_roads
 
     path = run.path("demos.csv")
     if not path.is_file():
@@ -160,13 +160,14 @@ def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
     if good.empty:
         return [], []
     chosen = good.iloc[np.unique(np.linspace(0, len(good) - 1, min(STYLE_CASES, len(good))).round())]
-    scenario = demos.meta.get("scenario", "")
-    scenario = scenario if scenario and Path(scenario).is_dir() else run.scenario
-    dynamics = demos.dynamics
+    folders = [road["scenario"] for road in recorded_roads(demos.meta)] or [""]
+    folders = [folder if folder and Path(folder).is_dir() else run.scenario for folder in folders]
     rows = demos.rows.groupby("episode")
     cases, trajectories = [], []
-    for episode, v0, seed in chosen[["episode", "initial_speed", "seed"]].itertuples(index=False):
-        case = EvalCase(f"demo-{episode}", "demos", float(v0), int(seed), None, str(scenario))
+    columns = ["episode", "initial_speed", "seed", "road"]
+    for episode, v0, seed, road in chosen[columns].itertuples(index=False):
+        case = EvalCase(f"demo-{episode}", "demos", float(v0), int(seed), None, str(folders[road]))
+        dynamics = demos.road_dynamics(int(road))
         trajectory = episode_trajectory(rows.get_group(episode), dynamics, demos.step_length)
         cases.append(case)
         trajectories.append(trajectory)

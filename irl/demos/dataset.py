@@ -3,7 +3,9 @@
 Row k of an episode holds the state s_k observed before acting (docs/design.md's data rows) and `pedal`,
 the action taken in s_k; the terminal state has no action, so it has no row: its distance to the stop
 line is the per-episode column `d_final` (m), from which the absorbing tail is computed. The
-per-episode columns (`EPISODE_COLUMNS`) are repeated on each of the episode's rows.
+per-episode columns (`EPISODE_COLUMNS`) are repeated on each of the episode's rows. A set may hold
+episodes of several roads: `road` indexes the roads of the sidecar (`recorded_roads`); a set saved
+before the column existed is read as road 0 of its one scenario.
 
 Saving is atomic (temporary file, then rename) and appending never loses earlier episodes. Loading
 validates every row: a bad file raises `DemoError`, one line naming the file, the line and the column.
@@ -33,14 +35,17 @@ STEP_COLUMNS = ("episode", "step", "t", "v", "a", "d_stop", "v_lim", "v_lim_next
 """Per-step columns: episode and step numbers, the state s_k (SI units) and the pedal taken in it."""
 
 EPISODE_COLUMNS = (
-    "source", "style", "label", "bad_kind", "initial_speed", "outcome", "d_final", "seed",
+    "source", "style", "label", "bad_kind", "initial_speed", "outcome", "d_final", "seed", "road",
 )  # fmt: skip
-"""Per-episode columns, repeated on each row: where it came from, its label, start (m/s) and end."""
+"""Per-episode columns, repeated on each row: where it came from, its label, start (m/s), end and its
+road (an index into `recorded_roads`)."""
 
 COLUMNS = STEP_COLUMNS + EPISODE_COLUMNS
 FLOAT_COLUMNS = ("t", "v", "a", "d_stop", "v_lim", "v_lim_next", "d_lim_next", "pedal",
                  "initial_speed", "d_final")  # fmt: skip
-INT_COLUMNS = ("episode", "step", "seed")
+INT_COLUMNS = ("episode", "step", "seed", "road")
+OPTIONAL_COLUMNS = {"road": 0}
+"""Columns older sets lack, and the value they are read with."""
 
 SOURCES = ("sumo", "human", "import")
 LABELS = ("good", "bad")
@@ -62,6 +67,8 @@ class EpisodeInfo:
     label: str = "good"
     bad_kind: str = ""
     seed: int = 0
+    road: int = 0
+    """Index of the episode's road in the set's `recorded_roads`."""
 
 
 @dataclass
@@ -87,13 +94,21 @@ class DemoSet:
     @property
     def dynamics(self) -> Dynamics:
         """The recorded vehicle's dynamics (the sidecar's `vehicle`; the default car without one)."""
-        vehicle = self.meta.get("vehicle")
+        return self.road_dynamics(0)
+
+    def road_dynamics(self, road: int) -> Dynamics:
+        """The dynamics of the car that drove road `road` (each road of a family has its own car)."""
+        roads = self.meta.get("roads")
+        vehicle = roads[road].get("vehicle") if roads else self.meta.get("vehicle")
         return Dynamics(VehicleParams(**vehicle)) if vehicle else Dynamics()
 
     def trajectories(self) -> list[Trajectory]:
         """Each episode as a Trajectory (`episode_trajectory`: its terminal state rebuilt), in order."""
-        dynamics = self.dynamics
-        return [episode_trajectory(rows, dynamics, self.step_length) for rows in self.episodes()]
+        dynamics = {road: self.road_dynamics(int(road)) for road in self.rows["road"].unique()}
+        return [
+            episode_trajectory(rows, dynamics[rows["road"].iloc[0]], self.step_length)
+            for rows in self.episodes()
+        ]
 
     def episode_table(self) -> pd.DataFrame:
         """One row per episode: the per-episode columns and the number of steps."""
@@ -148,6 +163,12 @@ class DemoSet:
         for key in ("step_length", "scenario_hash"):
             if key in self.meta and key in other.meta and self.meta[key] != other.meta[key]:
                 raise DemoError(f"cannot append: {key} differs ({self.meta[key]} vs {other.meta[key]})")
+        ours, theirs = recorded_roads(self.meta), recorded_roads(other.meta)
+        if ours and theirs and _road_keys(ours) != _road_keys(theirs):
+            raise DemoError(
+                f"cannot append: the roads differ ({len(ours)} vs {len(theirs)} roads, or other "
+                "folders or files): a set's road column indexes one list of roads"
+            )
         offset = int(self.rows["episode"].max()) + 1 if len(self.rows) else 0
         added = other.rows.copy()
         added["episode"] = added["episode"] + offset - (int(added["episode"].min()) if len(added) else 0)
@@ -176,15 +197,38 @@ def episode_trajectory(rows: pd.DataFrame, dynamics: Dynamics, step_length: floa
     )
 
 
-def demo_meta(scenario: Scenario, step_length: float, command: Sequence[str]) -> dict[str, Any]:
-    """The sidecar of a new set: its scenario (path, hash), step length (s), vehicle and command."""
-    return {
-        "scenario": str(scenario.folder),
-        "scenario_hash": scenario.files_hash(),
-        "step_length": float(step_length),
-        "vehicle": scenario.vehicle.as_dict(),
-        "commands": [" ".join(command)],
-    }
+def demo_meta(
+    scenario: Scenario | Sequence[Scenario], step_length: float, command: Sequence[str]
+) -> dict[str, Any]:
+    """The sidecar of a new set: its scenario (path, hash) and vehicle, step length (s) and command.
+
+    Several roads: `roads` lists each one's folder, files hash and vehicle, in the order the `road`
+    column indexes them (one road keeps the keys of a one-road set, `scenario`, `scenario_hash`,
+    `vehicle`, so that its sidecar reads as before)."""
+    roads = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    about = {"step_length": float(step_length), "commands": [" ".join(command)]}
+    entries = [
+        {"scenario": str(road.folder), "scenario_hash": road.files_hash(),
+         "vehicle": road.vehicle.as_dict()}
+        for road in roads
+    ]  # fmt: skip
+    if len(entries) == 1:
+        return {**entries[0], **about}
+    return {"roads": entries, **about}
+
+
+def recorded_roads(meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """The roads a sidecar lists (`scenario`, `scenario_hash`, `vehicle` each), in `road` order: its
+    `roads`, or the one scenario of a one-road set; empty when it names none (an import)."""
+    if meta.get("roads"):
+        return list(meta["roads"])
+    if not meta.get("scenario"):
+        return []
+    return [{k: meta[k] for k in ("scenario", "scenario_hash", "vehicle") if k in meta}]
+
+
+def _road_keys(roads: list[dict[str, Any]]) -> list[tuple[str, str]]:
+    return [(str(road["scenario"]), str(road.get("scenario_hash", ""))) for road in roads]
 
 
 def append(path: str | Path, new: DemoSet) -> DemoSet:
@@ -201,23 +245,24 @@ def append(path: str | Path, new: DemoSet) -> DemoSet:
     return combined
 
 
-def check_recorded_scenario(path: Path, meta: dict[str, Any]) -> str | None:
-    """The scenario folder the set at `path` was recorded on (None if its sidecar names none), after
-    checking that it still exists and that its files hash as they did then."""
-    folder = meta.get("scenario")
-    if not folder:
-        return None
-    try:
-        scenario = Scenario.load(folder)
-    except InputError as error:
-        raise DemoError(f"{path}: its scenario {folder} cannot be loaded ({error})") from None
-    recorded, now = meta.get("scenario_hash"), scenario.files_hash()
-    if recorded and recorded != now:
-        raise DemoError(
-            f"{path}: its scenario {folder} changed since the set was recorded (files hash "
-            f"{now[:12]}, recorded {str(recorded)[:12]}): record the set again"
-        )
-    return str(scenario.folder)
+def check_recorded_scenario(path: Path, meta: dict[str, Any]) -> list[str]:
+    """The scenario folders the set at `path` was recorded on, in `road` order (empty if its sidecar
+    names none), after checking that each still exists and that its files hash as they did then."""
+    folders = []
+    for road in recorded_roads(meta):
+        folder = road["scenario"]
+        try:
+            scenario = Scenario.load(folder)
+        except InputError as error:
+            raise DemoError(f"{path}: its scenario {folder} cannot be loaded ({error})") from None
+        recorded, now = road.get("scenario_hash"), scenario.files_hash()
+        if recorded and recorded != now:
+            raise DemoError(
+                f"{path}: its scenario {folder} changed since the set was recorded (files hash "
+                f"{now[:12]}, recorded {str(recorded)[:12]}): record the set again"
+            )
+        folders.append(str(scenario.folder))
+    return folders
 
 
 def sidecar_path(path: Path) -> Path:
@@ -231,7 +276,7 @@ def _episode_frame(number: int, trajectory: Trajectory, info: EpisodeInfo) -> pd
     frame.insert(0, "step", np.arange(steps))
     frame.insert(0, "episode", number)
     frame["pedal"] = trajectory.pedal
-    for name in ("source", "style", "label", "bad_kind", "seed"):
+    for name in ("source", "style", "label", "bad_kind", "seed", "road"):
         frame[name] = getattr(info, name)
     frame["initial_speed"] = float(trajectory["v"][0])
     frame["outcome"] = trajectory.outcome
@@ -261,6 +306,7 @@ def _read_rows(path: Path) -> pd.DataFrame:
     numbers = {c: np.float64 for c in FLOAT_COLUMNS} | {c: np.int64 for c in INT_COLUMNS}
     try:
         typed = pd.read_csv(path, dtype={c: numbers.get(c, str) for c in COLUMNS}, keep_default_na=False)
+        typed = _with_optional_columns(typed)
         if all(c in typed.columns for c in COLUMNS):
             rows = typed[list(COLUMNS)]
             if np.isfinite(rows[list(FLOAT_COLUMNS)].to_numpy()).all():
@@ -269,7 +315,7 @@ def _read_rows(path: Path) -> pd.DataFrame:
         raise DemoError(f"{path}: not a readable CSV ({str(error).splitlines()[0]})") from None
     except (ValueError, OverflowError):
         pass  # a cell that is not a number: found and named below
-    raw = pd.read_csv(path, dtype=str, keep_default_na=False)
+    raw = _with_optional_columns(pd.read_csv(path, dtype=str, keep_default_na=False))
     missing = [c for c in COLUMNS if c not in raw.columns]
     if missing:
         raise DemoError(f"{path}: missing column(s) {', '.join(missing)}")
@@ -282,6 +328,14 @@ def _read_rows(path: Path) -> pd.DataFrame:
             value = rows[column].iloc[line]
             raise DemoError(f"{path}: line {line + 2}, column {column}: {value!r} is not a finite value")
         rows[column] = values.astype(np.int64 if column in INT_COLUMNS else np.float64)
+    return rows
+
+
+def _with_optional_columns(rows: pd.DataFrame) -> pd.DataFrame:
+    """`rows` with each absent `OPTIONAL_COLUMNS` column added at its value (a set saved before it)."""
+    for column, value in OPTIONAL_COLUMNS.items():
+        if column not in rows.columns:
+            rows[column] = value
     return rows
 
 
@@ -323,6 +377,9 @@ def _validate(path: Path, rows: pd.DataFrame, meta: dict[str, Any]) -> None:
     kinds = ", ".join(BAD_KIND_ORDER)
     _fail(path, ~known_bad_kinds(rows["bad_kind"].to_numpy()), "bad_kind",
           f"unknown bad kind (expected empty or {SEPARATOR!r}-joined kinds of: {kinds})")  # fmt: skip
+    roads = max(len(recorded_roads(meta)), 1)
+    road = rows["road"].to_numpy()
+    _fail(path, (road < 0) | (road >= roads), "road", f"not one of the sidecar's {roads} road(s)")
     pedal = rows["pedal"].to_numpy()
     _fail(path, (pedal < -1.0) | (pedal > 1.0), "pedal", "outside [-1, 1]")
     _fail(path, rows["v"].to_numpy() < 0.0, "v", "negative speed")

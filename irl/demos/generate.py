@@ -24,14 +24,15 @@ from sumo_net.scenario import Scenario
 @dataclass(frozen=True)
 class DemoSpec:
     """What to drive: `episodes` in all of a `style`, `bad` of them deliberately bad, starts drawn
-    uniformly from `speeds_kmh` (km/h), on the scenario folder `scenario` (None: the shipped road)."""
+    uniformly from `speeds_kmh` (km/h), on the scenario folder `scenario` (None: the shipped road)
+    or on several (a sequence of folders: each episode on one, `plan_episodes`)."""
 
     style: str = "normal"
     episodes: int = 150
     bad: int = 30
     speeds_kmh: tuple[float, float] = (25.0, 70.0)
     seed: int = 0
-    scenario: str | Path | None = None
+    scenario: str | Path | Sequence[str | Path] | None = None
 
 
 @dataclass(frozen=True)
@@ -62,31 +63,32 @@ def generate_demos(
 
     `command` is recorded in the sidecar (the command line that made the set).
     """
-    scenario = Scenario.load(spec.scenario or DEFAULT_SCENARIO)
-    known = styles(scenario)
-    if spec.style not in known:
-        raise InputError(
-            f"{scenario.route_files[0]}: no style {spec.style!r} "
-            f"(vTypes style_<name>: {', '.join(sorted(known)) or 'none'})"
-        )
+    roads = _roads(spec)
+    for scenario in roads:
+        known = styles(scenario)
+        if spec.style not in known:
+            raise InputError(
+                f"{scenario.route_files[0]}: no style {spec.style!r} "
+                f"(vTypes style_<name>: {', '.join(sorted(known)) or 'none'})"
+            )
     if spec.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {spec.episodes}")
     if not 0 <= spec.bad <= spec.episodes:
         raise InputError("--bad must be between 0 and --episodes")
+    folders = [str(road.folder) for road in roads]
     plan = plan_episodes(
-        str(scenario.folder), spec.style, spec.episodes, spec.bad, spec.speeds_kmh, spec.seed
-    )
+        folders[0] if len(folders) == 1 else folders,
+        spec.style, spec.episodes, spec.bad, spec.speeds_kmh, spec.seed,
+    )  # fmt: skip
     start = time.perf_counter()
     with RolloutPool(workers) as pool:
         trajectories = generate(plan, pool, progress=f"demos ({spec.style})")
     seconds = time.perf_counter() - start
     infos = [
-        EpisodeInfo("sumo", e.style, "bad" if e.bad_kind else "good", e.bad_kind, e.case.seed)
+        EpisodeInfo("sumo", e.style, "bad" if e.bad_kind else "good", e.bad_kind, e.case.seed, e.road)
         for e in plan
     ]
-    demos = DemoSet.from_trajectories(
-        trajectories, infos, demo_meta(scenario, pool.step_length, command)
-    )
+    demos = DemoSet.from_trajectories(trajectories, infos, demo_meta(roads, pool.step_length, command))
     if append_to:
         saved = append(out, demos)
     else:
@@ -94,3 +96,12 @@ def generate_demos(
         saved = demos
     counts = {kind: sum(e.bad_kind == kind for e in plan) for kind in BAD_KINDS}
     return Generated(demos, saved, seconds, counts, clip_rate(trajectories))
+
+
+def _roads(spec: DemoSpec) -> list[Scenario]:
+    """The spec's scenarios: its one folder (None: the shipped road) or each of its folders."""
+    given = spec.scenario
+    paths = [given or DEFAULT_SCENARIO] if isinstance(given, str | Path | None) else list(given)
+    if not paths:
+        raise InputError("demonstrations need at least one scenario folder")
+    return [Scenario.load(path) for path in paths]

@@ -47,6 +47,8 @@ LATE_BRAKING_TARGET = (1.0, 3.0)
 """d_stop (m) the late braking aims to stop at."""
 SHORT_STOP_DISTANCE = (20.0, 60.0)
 """m before the line."""
+ROAD_STREAM = 1
+"""The random stream (after the seed) that spreads a plan's episodes over its roads."""
 SPEED_MODE_IGNORE_STOP = 23
 """libsumo speed mode 31 without bit 3 (right of way at intersections): the driver runs the stop."""
 
@@ -62,6 +64,8 @@ class ExpertEpisode:
     bad_value: float = 0.0
     """The drawn number of the bad kind: braking deceleration (m/s²) or halt distance (m)."""
     late_target: float = 0.0
+    road: int = 0
+    """Index of the episode's road among the plan's scenario folders."""
 
 
 def styles(scenario: Scenario) -> dict[str, dict[str, str]]:
@@ -98,20 +102,27 @@ def draw_driver(scenario: Scenario, style: str, rng: np.random.Generator) -> dic
 
 
 def plan_episodes(
-    scenario_path: str,
+    scenario_path: str | Sequence[str],
     style: str,
     episodes: int,
     bad: int,
     speeds_kmh: tuple[float, float],
     seed: int,
 ) -> list[ExpertEpisode]:
-    """Every episode's draws, made here from `seed` (so they do not depend on the workers)."""
-    scenario = Scenario.load(scenario_path)
+    """Every episode's draws, made here from `seed` (so they do not depend on the workers).
+
+    `scenario_path`: one scenario folder, or several: each episode then drives the road
+    `road_draws` gives it (`ExpertEpisode.road`, an index into them), its driver and its speeding
+    start drawn on that road. One road draws nothing more, so a one-road plan is as it always was."""
+    paths = [scenario_path] if isinstance(scenario_path, str) else [str(p) for p in scenario_path]
+    scenarios = [Scenario.load(path) for path in paths]
+    roads = road_draws(episodes, len(paths), seed)
     rng = np.random.default_rng(seed)
     kinds = [BAD_KINDS[i % len(BAD_KINDS)] for i in range(bad)] + [""] * (episodes - bad)
     kinds = list(rng.permutation(np.array(kinds, dtype=object)))
     plan = []
-    for number, kind in enumerate(kinds):
+    for number, (kind, road) in enumerate(zip(kinds, roads, strict=True)):
+        scenario = scenarios[road]
         v0 = rng.uniform(*speeds_kmh) / 3.6 if speeds_kmh[0] != speeds_kmh[1] else speeds_kmh[0] / 3.6
         driver = draw_driver(scenario, style, rng)
         value, target = 0.0, 0.0
@@ -123,9 +134,17 @@ def plan_episodes(
             value, target = rng.uniform(*LATE_BRAKING_DECEL), rng.uniform(*LATE_BRAKING_TARGET)
         elif kind == "short_stop":
             value = rng.uniform(*SHORT_STOP_DISTANCE)
-        case = Case(initial_speed=float(v0), seed=int(seed * 100_003 + number), scenario=scenario_path)
-        plan.append(ExpertEpisode(case, style, driver, kind, float(value), float(target)))
+        case = Case(initial_speed=float(v0), seed=int(seed * 100_003 + number), scenario=paths[road])
+        plan.append(ExpertEpisode(case, style, driver, kind, float(value), float(target), int(road)))
     return plan
+
+
+def road_draws(episodes: int, roads: int, seed: int) -> np.ndarray:
+    """The road (index) of each of `episodes` episodes over `roads` roads: each road an equal share
+    (±1) in an order shuffled by `seed` (a stream of its own, apart from the episodes' draws)."""
+    if roads == 1:
+        return np.zeros(episodes, dtype=int)
+    return np.random.default_rng([seed, ROAD_STREAM]).permutation(np.arange(episodes) % roads)
 
 
 def run_expert_episode(env: StopSignEnv, episode: ExpertEpisode) -> Trajectory:

@@ -30,15 +30,17 @@ def _config(tmp_path, scenario: str):
 
 def test_paths_and_a_family_resolve_to_scenario_folders(tmp_path, small_family):
     paths = _config(tmp_path, f'paths = ["{DEFAULT_SCENARIO}", "{DEFAULT_SCENARIO}/road.sumocfg"]')
-    assert scenario_folders(load_config(paths)["scenario"]) == [DEFAULT_SCENARIO.resolve()] * 2
+    listed = load_config(paths)["scenario"]
+    assert scenario_folders(listed) == [DEFAULT_SCENARIO.resolve()] * 2
     family = _config(tmp_path, f'family = "{small_family}"\nn = 2\nseed = 7')
     section = load_config(family)["scenario"]
     cache = tmp_path / "cache"
     folders = scenario_folders(section, cache)
     layouts = [road.layout for road in FamilySpec.load(small_family).sample(2, 7)]
     assert folders == [cache / layout_key(layout) for layout in layouts]
-    with pytest.raises(InputError, match="drive one road so far"):
-        _ = Run(tmp_path, {"scenario": section}).scenario
+    run = Run(tmp_path, {"run": {"workers": 0}, "scenario": listed})
+    assert run.scenarios == [str(DEFAULT_SCENARIO.resolve())] * 2
+    assert run.scenario == run.scenarios[0] and run.roads == tuple(run.scenarios)
 
 
 @pytest.mark.parametrize(
