@@ -228,18 +228,20 @@ def train(
 ) -> Run:
     """Run `stages` in order, skipping those whose inputs did not change since they last ran.
 
-    The whole config is checked before the run folder is touched; the folder is then locked (a second
-    `train` on it refuses at once) and the temporary files of a killed earlier run are removed.
+    The whole config is checked, and the roads of `[scenario]` found (a family's built), before the
+    run folder is touched; the folder is then locked (a second `train` on it refuses at once) and the
+    temporary files of a killed earlier run are removed.
     """
     config_path = Path(config_path)
     config = load_config(config_path)
     folder = Path(run_dir) if run_dir is not None else ROOT / "runs" / config["run"]["name"]
+    run = Run(folder, config)
+    _ = run.scenarios
     folder.mkdir(parents=True, exist_ok=True)
     with locked(folder, wait=False, what="run folder"):
         remove_partials(folder)
         text = config_path.read_text()
         atomic_write(folder / "config.toml", lambda f: f.write(text))
-        run = Run(folder, config)
         timings = _run_stages(run, stages, resume, force)
     if timings:
         print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items()), file=sys.stderr)

@@ -206,15 +206,14 @@ def demo_meta(
     column indexes them (one road keeps the keys of a one-road set, `scenario`, `scenario_hash`,
     `vehicle`, so that its sidecar reads as before)."""
     roads = [scenario] if isinstance(scenario, Scenario) else list(scenario)
-    about = {"step_length": float(step_length), "commands": [" ".join(command)]}
     entries = [
         {"scenario": str(road.folder), "scenario_hash": road.files_hash(),
          "vehicle": road.vehicle.as_dict()}
         for road in roads
     ]  # fmt: skip
-    if len(entries) == 1:
-        return {**entries[0], **about}
-    return {"roads": entries, **about}
+    listed = entries[0] if len(entries) == 1 else {"roads": entries}
+    first = {k: listed.pop(k) for k in ("scenario", "scenario_hash") if k in listed}
+    return {**first, "step_length": float(step_length), **listed, "commands": [" ".join(command)]}
 
 
 def recorded_roads(meta: dict[str, Any]) -> list[dict[str, Any]]:
