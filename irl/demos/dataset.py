@@ -211,9 +211,12 @@ def demo_meta(
          "vehicle": road.vehicle.as_dict()}
         for road in roads
     ]  # fmt: skip
-    listed = entries[0] if len(entries) == 1 else {"roads": entries}
-    first = {k: listed.pop(k) for k in ("scenario", "scenario_hash") if k in listed}
-    return {**first, "step_length": float(step_length), **listed, "commands": [" ".join(command)]}
+    step, commands = float(step_length), [" ".join(command)]
+    if len(entries) > 1:
+        return {"roads": entries, "step_length": step, "commands": commands}
+    (one,) = entries
+    return {"scenario": one["scenario"], "scenario_hash": one["scenario_hash"], "step_length": step,
+            "vehicle": one["vehicle"], "commands": commands}  # fmt: skip
 
 
 def recorded_roads(meta: dict[str, Any]) -> list[dict[str, Any]]:
