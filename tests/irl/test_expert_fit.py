@@ -88,7 +88,8 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
     assert np.all(weights >= 0) and weights.sum() == pytest.approx(1.0)
     intervals = np.array(girl["intervals"])
     assert intervals.shape == (3, 2) and np.all(intervals[:, 0] <= intervals[:, 1] + 1e-12)
-    assert max(girl["column_norms"]) == pytest.approx(1.0) and len(girl["singular_values"]) == 3
+    assert max(girl["column_norms"]) == pytest.approx(1.0)
+    assert len(girl["singular_values"]) == 3 - len(girl["dropped"])  # a dead hinge column is dropped
     assert "0.5512" in result.stdout  # the paper's ω, for reference
 
 

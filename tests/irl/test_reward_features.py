@@ -92,7 +92,10 @@ def test_braking_charges_comfort_on_braking_only_by_hand():
 
 def test_smooth_speed_and_comfort_by_hand():
     assert phi("smooth", V_LIM, 0.0, 100.0)[1] == pytest.approx(-1.0)
-    assert phi("smooth", V_LIM / 2, 0.0, 100.0)[1] == pytest.approx(-1.0 / 16)
+    assert phi("smooth", V_LIM / 2, 0.0, 100.0)[1] == pytest.approx(-1.0 / 2**8)  # p = 8
+    assert phi("smooth", 1.1 * V_LIM, 0.0, 100.0)[1] == pytest.approx(-(1.1**8))
+    four = RewardConfig(speed_exponent=4.0)
+    assert phi("smooth", V_LIM / 2, 0.0, 100.0, config=four)[1] == pytest.approx(-1.0 / 16)
     assert phi("smooth", 10.0, G, 100.0)[2] == pytest.approx(-1.0)
     assert phi("smooth", 10.0, -G / 2, 100.0)[2] == pytest.approx(-0.25)
 
