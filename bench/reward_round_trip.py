@@ -1,0 +1,62 @@
+"""The reward round trip over seeds: ω* → REINFORCE → samples → GIRL → ω̂, on both feature sets.
+
+`apprentice.round_trips.reward_round_trip` (as `apprentice validate` runs it: 300 REINFORCE iterations,
+5000 samples) for each seed; writes bench/reward_round_trip.md and .csv. The target: median L2
+‖ω̂ − ω*‖ ≤ 0.1 on both feature sets.
+
+    python bench/reward_round_trip.py [--seeds 0 1 2] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+HERE = Path(__file__).resolve().parent
+
+
+def main() -> None:
+    from apprentice.report.blocks import markdown_table
+    from apprentice.round_trips import ROUND_TRIP_ITERATIONS, ROUND_TRIP_SAMPLES, reward_round_trip
+    from sumo_net.pools import make_pool
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    tables = []
+    with tempfile.TemporaryDirectory() as scratch, make_pool(args.workers) as pool:
+        for seed in args.seeds:
+            out = Path(scratch) / str(seed)
+            table = reward_round_trip(pool, out, ROUND_TRIP_ITERATIONS, ROUND_TRIP_SAMPLES, seed)
+            tables.append(table.assign(seed=seed))
+    results = pd.concat(tables, ignore_index=True)
+    results.to_csv(HERE / "reward_round_trip.csv", index=False)
+    medians = results.groupby("features")[["l2", "residual_gradient", "conditioning"]].median()
+    lines = [
+        "# The reward round trip",
+        "",
+        f"`python bench/reward_round_trip.py --seeds {' '.join(map(str, args.seeds))}`: ω* → "
+        f"REINFORCE ({ROUND_TRIP_ITERATIONS} iterations, 5 starts with a baseline each) → "
+        f"{ROUND_TRIP_SAMPLES} episodes → GIRL → ω̂, per feature set and seed; the target is a median "
+        "L2 ‖ω̂ − ω*‖ ≤ 0.1. Residual: ‖Jω*‖ / max column, how stationary the trained policy is.",
+        "",
+        markdown_table(results, digits=3),
+        "",
+        "Medians over the seeds:",
+        "",
+        markdown_table(medians.reset_index(), digits=3),
+        "",
+    ]
+    (HERE / "reward_round_trip.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
