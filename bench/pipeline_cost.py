@@ -112,5 +112,5 @@ def evaluation_seconds(trained: Path, workers: int, out: Path) -> tuple[float, f
     run = load_run(trained)
     policies, _ = resolve_policies(run, None)
     start = time.perf_counter()
-    evaluation = evaluate(run, load_batch(DEFAULT_BATCH), policies, out, workers)
+    evaluation = evaluate(run, load_batch(DEFAULT_BATCH), policies, out, workers, full=True)
     return time.perf_counter() - start, evaluation.episodes_s

@@ -1,10 +1,12 @@
 """`apprentice evaluate|report|replay`: policies on a batch of cases, the report, one case replayed.
 
-    apprentice evaluate --run runs/default [--policies sumo,expert,reinforce,ddpg] [--batch B.toml]
+    apprentice evaluate --run runs/default [--policies sumo,expert] [--batch B.toml] [--full]
     apprentice report --run runs/default [--out DIR]
     apprentice replay --run runs/default --policy expert --case seen-a400-v60 [--batch B.toml] [--video]
 
-Bad input (a broken batch file, an unknown policy, a missing run artifact) is one line and exit code 2.
+Evaluated again into a folder holding a finished evaluation of the same inputs, only the episodes whose
+rows have an error run again (`--full`: all of them; `apprentice.evaluation.rerun`). Bad input (a broken
+batch file, an unknown policy, a missing run artifact) is one line and exit code 2.
 """
 
 from __future__ import annotations
@@ -32,7 +34,9 @@ def run_evaluation(
     run_dir: Path, batch_path: Path, names, out: Path | None, workers: int | None, flags=None
 ):
     """Load everything, evaluate, print the summary: what `evaluate` (and a bare `report`) does.
-    The episodes run on the backend of `flags` (`--backend`, `--address`) or of the run's config."""
+    The episodes run on the backend of `flags` (`--backend`, `--address`) or of the run's config;
+    into a finished evaluation of the same inputs, only its failed episodes run again unless
+    `flags.full`."""
     from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch
     from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
@@ -51,7 +55,12 @@ def run_evaluation(
     names_text = ", ".join(p.name for p in policies)
     print(f"evaluating {names_text} on {len(batch.cases)} cases of {batch.path} ({workers} workers)")
     with use_backend(backend):
-        evaluation = evaluate(run, batch, policies, out, workers)
+        evaluation = evaluate(run, batch, policies, out, workers, getattr(flags, "full", False))
+    if evaluation.reused:
+        reran = f"{evaluation.ran} re-run (their rows had an error)"
+        print(f"rerun of {out}: {evaluation.reused} episodes reused, {reran}")
+    else:
+        print(f"full evaluation: {evaluation.ran} episodes run")
     columns = ["policy", "family", "cases", "errors", "success_rate", "stop_distance_mean_m"]
     columns += ["peak_abs_a_max_ms2", "peak_overspeed_max", "return_mean"]
     print(evaluation.summary[columns].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
@@ -143,6 +152,12 @@ def add_commands(commands) -> None:
     evaluate.add_argument("--batch", type=Path, help=batch_help)
     evaluate.add_argument("--out", type=Path, help="output folder (default RUN/evaluation)")
     evaluate.add_argument("--workers", type=int, help="worker processes (default: the run's config)")
+    evaluate.add_argument(
+        "--full",
+        action="store_true",
+        help="run every episode again, even into a finished evaluation of the same inputs "
+        "(default: only the episodes whose rows have an error)",
+    )
     add_backend_options(evaluate)
     evaluate.set_defaults(run=_evaluate)
 

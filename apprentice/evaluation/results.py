@@ -133,7 +133,8 @@ def _write_parquet(path: Path, table: pd.DataFrame) -> None:
 
 
 def load_metrics(path: str | Path) -> pd.DataFrame:
-    """A metrics-like CSV back as written: empty errors as "", booleans as booleans."""
+    """A metrics-like CSV back as written: empty errors as "", booleans as booleans (numbers exactly
+    as written: pandas' default parsing round-trips them, so a rerun writes reused rows unchanged)."""
     text_columns = ("policy", "case_id", "family", "scenario", "outcome", "error")
     table = pd.read_csv(path, dtype=dict.fromkeys(text_columns, str))
     table["error"] = table["error"].fillna("").astype(str)

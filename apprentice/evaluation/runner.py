@@ -3,14 +3,15 @@
 The cases come from a batch file (`apprentice.evaluation.batch`), the run's roads and policies from
 `apprentice.evaluation.resolve`. `evaluate` runs whole episodes on `RolloutPool` workers. Each case
 carries its own seed, so the numbers do not depend on the number of workers; a case that fails (a broken
-scenario) comes back as a record with its error, and the others still run. It writes, under the
+scenario, a dead worker) comes back as a record with its error, and the others still run; evaluated
+again into the same folder, only those run again (`apprentice.evaluation.rerun`). It writes, under the
 evaluation folder (`apprentice.evaluation.results`):
 
     metrics.csv (+ metrics.parquet when pyarrow is importable)   one row per policy and case
     summary.csv                                                   per policy and family (seen / unseen)
     style_cases.csv, style.csv   the demonstrations against each policy on the demonstrations' cases
     trajectories/<policy>.npz, trajectories/reference.npz        the states, for the figures
-    evaluation.json                                               what ran; written last (complete)
+    evaluation.json      what ran, its inputs' fingerprint, its files' sha256; written last (complete)
 """
 
 from __future__ import annotations
@@ -26,6 +27,12 @@ import numpy as np
 import pandas as pd
 
 from apprentice.evaluation.batch import KMH, Batch, EvalCase
+from apprentice.evaluation.rerun import (
+    ItemKey,
+    inputs_fingerprint,
+    output_hashes,
+    reusable_results,
+)
 from apprentice.evaluation.resolve import (
     PolicySpec,
     prepare_scenarios,
@@ -58,6 +65,8 @@ EVALUATION_DIR = "evaluation"
 REFERENCE_SPEED = 60.0 * KMH
 """The reference trajectory: the SUMO driver from 60 km/h on the run's training road (Fig. 4/5)."""
 REFERENCE_CASE = "reference-v60"
+REFERENCE_KEY = ("reference", "sumo", REFERENCE_CASE)
+"""The reference episode's `ItemKey`."""
 
 STYLE_CASES = 30
 """Good demonstrations (spread over their initial speeds) the policies are compared with on the same
@@ -155,6 +164,10 @@ class Evaluation:
     wall_s: float
     episodes_s: float
     """Of `wall_s`, the episodes on the workers (the part that parallel workers divide)."""
+    reused: int
+    """Episodes taken from the finished evaluation in the output folder (0: a full evaluation)."""
+    ran: int
+    """Episodes run (on a rerun: those whose rows had an error)."""
 
 
 def demo_cases(run: Run) -> tuple[list[EvalCase], list[Trajectory]]:
@@ -230,37 +243,85 @@ def evaluate(
     policies: Sequence[PolicySpec],
     out: str | Path,
     workers: int,
+    full: bool = False,
 ) -> Evaluation:
     """Run every policy on every case (and on the demonstrations' starts), measure, write the tables.
 
+    Into a folder that holds a finished evaluation of the same inputs (`apprentice.evaluation.rerun`)
+    only the episodes whose rows have an error run again, unless `full`: the others are taken from
+    there, so the tables are those of a full evaluation whenever the failures do not recur.
     evaluation.json, the mark of a complete evaluation, is removed first and written last.
     """
     out = Path(out)
     start = time.perf_counter()
+    fingerprint = inputs_fingerprint(run, batch, policies)
+    names = [spec.name for spec in policies]
+    reusable = {} if full else reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY)
     (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
     with make_pool(workers) as pool:  # first: the workers start while the roads are prepared
         cases, build_errors = prepare_scenarios(run, batch.cases)
         style_cases, demo_trajectories = demo_cases(run)
         items = work_items(run, policies, cases, build_errors, style_cases, reward)
+        keys = item_keys(items, len(policies) * len(cases))
+        todo = [index for index, key in enumerate(keys) if key not in reusable]
         episodes_start = time.perf_counter()
-        results = pool.map(run_item, items, progress="evaluate", on_lost=lost_item)
+        ran = pool.map(run_item, [items[i] for i in todo], progress="evaluate", on_lost=lost_item)
         episodes_s = time.perf_counter() - episodes_start
-    batch_results = results[: len(policies) * len(cases)]
-    style_results = results[len(batch_results) : -1]
-    metrics = metrics_table([r.record for r in batch_results])
+    results = [reusable.get(key) for key in keys]
+    for index, result in zip(todo, ran, strict=True):
+        results[index] = result
     demos = demo_records(style_cases, demo_trajectories, reward)
+    rewritten = {keys[index][:2] for index in todo}
+    tables = write_results(out, names, results, len(policies) * len(cases), demos, rewritten)
+    account = what_ran(run, batch, policies, reward, workers, len(cases), len(style_cases))
+    account |= {"fingerprint": fingerprint, "outputs": output_hashes(out, result_files(out, names))}
+    account |= {"reused": len(items) - len(todo), "ran": len(todo)}
+    wall_s = time.perf_counter() - start
+    write_json(out / "evaluation.json", account | {"wall_s": wall_s, "episodes_s": episodes_s})
+    return Evaluation(*tables, wall_s, episodes_s, len(items) - len(todo), len(todo))
+
+
+def item_keys(items: Sequence[WorkItem], batch_items: int) -> list[ItemKey]:
+    """Each item's (table, policy, case id), for items in `work_items`' order whose first
+    `batch_items` are the batch's: `metrics` for those, `reference` for the last, `style` between."""
+    parts = ["metrics"] * batch_items + ["style"] * (len(items) - batch_items - 1) + ["reference"]
+    return [(part, item.policy, item.case.case_id) for part, item in zip(parts, items, strict=True)]
+
+
+def write_results(
+    out: Path,
+    policies: Sequence[str],
+    results: Sequence[ItemResult],
+    batch_items: int,
+    demos: list[dict[str, Any]],
+    rewritten: set[tuple[str, str]],
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """Write the tables and the trajectory files of `rewritten`'s (table, policy) pairs (those with an
+    episode that ran: the others are kept as they are); returns metrics, summary and style.
+
+    `results` are in `work_items`' order, the first `batch_items` the batch's, the last the reference;
+    `demos` the demonstrations' own rows of style_cases.csv (`demo_records`).
+    """
+    batch_results, style_results = results[:batch_items], results[batch_items:-1]
+    metrics = metrics_table([r.record for r in batch_results])
     style_cases_table = metrics_table(demos + [r.record for r in style_results])
     summary, style = summarize(metrics), style_summary(style_cases_table)
     write_tables(out, metrics, summary, style_cases_table, style)
-    for spec in policies:
-        chosen = [r for r in batch_results if r.record["policy"] == spec.name]
-        save_trajectories(out / "trajectories" / f"{spec.name}.npz", chosen)
-    save_trajectories(out / "trajectories" / "reference.npz", results[-1:])
-    account = what_ran(run, batch, policies, reward, workers, len(cases), len(style_cases))
-    wall_s = time.perf_counter() - start
-    write_json(out / "evaluation.json", account | {"wall_s": wall_s, "episodes_s": episodes_s})
-    return Evaluation(metrics, summary, style, wall_s, episodes_s)
+    for name in policies:
+        if ("metrics", name) in rewritten:
+            chosen = [r for r in batch_results if r.record["policy"] == name]
+            save_trajectories(out / "trajectories" / f"{name}.npz", chosen)
+    if REFERENCE_KEY[:2] in rewritten:
+        save_trajectories(out / "trajectories" / "reference.npz", results[-1:])
+    return metrics, summary, style
+
+
+def result_files(out: Path, policies: Sequence[str]) -> list[str]:
+    """The files an evaluation of `policies` writes under `out` (relative), evaluation.json aside."""
+    files = ["metrics.csv", "summary.csv", "style_cases.csv", "style.csv"]
+    files += ["metrics.parquet"] if (out / "metrics.parquet").is_file() else []
+    return files + [f"trajectories/{name}.npz" for name in [*policies, "reference"]]
 
 
 def what_ran(

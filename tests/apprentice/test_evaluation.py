@@ -275,10 +275,15 @@ def test_metrics_of_a_hand_made_episode():
 
 
 class KillsItsWorkerAt50:
-    """Coasts, but kills its own process at the start of a 50 km/h case (the first observation)."""
+    """Coasts, but kills its own process at the start of a 50 km/h case (the first observation);
+    given a `marker` file, only while that file exists."""
+
+    def __init__(self, marker: str | None = None) -> None:
+        self.marker = marker
 
     def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
-        if abs(float(obs[0]) - 50.0 * KMH) < 1e-5:  # obs are float32
+        at_50 = abs(float(obs[0]) - 50.0 * KMH) < 1e-5  # obs are float32
+        if at_50 and (self.marker is None or os.path.exists(self.marker)):
             os.kill(os.getpid(), signal.SIGKILL)
         return 0.0
 
@@ -293,3 +298,103 @@ def test_a_worker_killed_mid_episode_fails_only_its_case(run, batch, tmp_path):
     assert errors["road-60"] == ""
     assert errors["unseen-a150-v50"].startswith("WorkerError: ") and "died" in errors["unseen-a150-v50"]
     assert (tmp_path / "out" / "evaluation.json").is_file()
+
+
+def _sumo_and_killer(run, marker):
+    from apprentice.evaluation.resolve import PolicySpec, load_run, resolve_policy
+
+    the_run = load_run(run)
+    killer = PolicySpec("killer", "killer", policy=KillsItsWorkerAt50(str(marker)))
+    return the_run, [resolve_policy(the_run, "sumo"), killer]
+
+
+def test_a_rerun_runs_only_the_failed_case_and_ends_with_a_clean_runs_results(run, batch, tmp_path):
+    """The killer fails its 50 km/h case while the marker exists; rerun without it, the folder holds
+    what a clean full evaluation writes, and the episodes that had run were not run again."""
+    from apprentice.evaluation.runner import evaluate
+
+    marker = tmp_path / "kill"
+    the_run, policies = _sumo_and_killer(run, marker)
+    clean, out = tmp_path / "clean", tmp_path / "out"
+    evaluate(the_run, load_batch(batch), policies, clean, workers=2)
+    marker.touch()
+    failed = evaluate(the_run, load_batch(batch), policies, out, workers=2)
+    assert list(failed.metrics["error"].str.startswith("WorkerError")).count(True) == 1
+    untouched = ("sumo.npz", "reference.npz")
+    mtimes = {name: (out / "trajectories" / name).stat().st_mtime_ns for name in untouched}
+    marker.unlink()
+    rerun = evaluate(the_run, load_batch(batch), policies, out, workers=2)
+    assert (rerun.ran, rerun.reused) == (1, failed.ran - 1) and failed.reused == 0
+    assert mtimes == {name: (out / "trajectories" / name).stat().st_mtime_ns for name in untouched}
+    for name in ("metrics.csv", "summary.csv", "style_cases.csv", "style.csv"):
+        assert (out / name).read_text() == (clean / name).read_text(), name
+    for name in ("sumo.npz", "killer.npz", "reference.npz"):
+        ours, theirs = (load_trajectories(f / "trajectories" / name) for f in (out, clean))
+        assert ours.keys() == theirs.keys() and len(ours) > 0
+        for case_id, states in ours.items():
+            np.testing.assert_array_equal(states, theirs[case_id])
+    account = json.loads((out / "evaluation.json").read_text())
+    assert (account["reused"], account["ran"]) == (rerun.reused, 1)
+
+
+def _evaluate_in_a_process(run, batch, marker, out) -> None:
+    """`evaluate` with no workers: the killer's episode runs in this process and kills it."""
+    from apprentice.evaluation.runner import evaluate
+
+    the_run, policies = _sumo_and_killer(run, marker)
+    evaluate(the_run, load_batch(batch), policies, out, workers=0)
+
+
+def test_a_killed_rerun_leaves_no_finished_evaluation(run, batch, tmp_path):
+    import multiprocessing
+
+    from apprentice.evaluation.rerun import inputs_fingerprint, reusable_results
+    from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_KEY, evaluate
+
+    marker, out = tmp_path / "kill", tmp_path / "out"
+    marker.touch()
+    the_run, policies = _sumo_and_killer(run, marker)
+    fingerprint = inputs_fingerprint(the_run, load_batch(batch), policies)
+    evaluate(the_run, load_batch(batch), policies, out, workers=2)
+    names = ["sumo", "killer"]
+    assert len(reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY)) > 0
+    rerun = multiprocessing.get_context("spawn").Process(
+        target=_evaluate_in_a_process, args=(run, batch, marker, out)
+    )
+    rerun.start()
+    rerun.join(timeout=300)
+    assert rerun.exitcode == -signal.SIGKILL  # killed while it re-ran the failed case
+    assert (out / "metrics.csv").is_file() and not (out / "evaluation.json").exists()
+    assert reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY) == {}
+
+
+def test_a_finished_evaluation_is_reused_only_for_the_same_inputs_and_files(
+    run, batch, evaluated, tmp_path, capsys
+):
+    from apprentice.evaluation.rerun import inputs_fingerprint, reusable_results
+    from apprentice.evaluation.resolve import load_run, resolve_policies
+    from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_KEY
+
+    out = tmp_path / "evaluation"
+    shutil.copytree(evaluated["two"], out)
+    style = load_metrics(out / "style_cases.csv")
+    episodes = len(load_metrics(out / "metrics.csv")) + (style["policy"] != DEMOS_NAME).sum() + 1
+    args = ["evaluate", "--run", run, "--policies", "sumo,expert", "--batch", batch, "--out", out]
+    assert main(list(map(str, args))) == 0
+    assert f"rerun of {out}: {episodes} episodes reused, 0 re-run" in capsys.readouterr().out
+    assert main([*map(str, args), "--full"]) == 0
+    assert f"full evaluation: {episodes} episodes run" in capsys.readouterr().out
+    for name in ("metrics.csv", "summary.csv", "style_cases.csv", "style.csv"):
+        assert (out / name).read_text() == (evaluated["two"] / name).read_text(), name
+    the_run = load_run(run)
+    policies, _ = resolve_policies(the_run, ["sumo", "expert"])
+    fingerprint = inputs_fingerprint(the_run, load_batch(batch), policies)
+    names = ["sumo", "expert"]
+    assert len(reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY)) == episodes
+    assert inputs_fingerprint(the_run, load_batch(batch), policies[:1]) != fingerprint
+    edited = tmp_path / "edited.toml"
+    edited.write_text(batch.read_text() + "# edited\n")
+    assert inputs_fingerprint(the_run, load_batch(edited), policies) != fingerprint
+    with (out / "style_cases.csv").open("a") as table:
+        table.write("\n")  # a file changed since: not the evaluation that evaluation.json describes
+    assert reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY) == {}
