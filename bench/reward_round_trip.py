@@ -4,7 +4,9 @@
 5000 samples) for each seed; writes bench/reward_round_trip.md and .csv. The target: median L2
 ‖ω̂ − ω*‖ ≤ 0.1 on both feature sets.
 
-    python bench/reward_round_trip.py [--seeds 0 1 2] [--workers 2]
+    python bench/reward_round_trip.py [--seeds 0 1 2] [--iterations 300] [--workers 2]
+
+Another `--iterations` writes bench/reward_round_trip_<iterations>.md and .csv.
 """
 
 from __future__ import annotations
@@ -28,22 +30,26 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--iterations", type=int, default=ROUND_TRIP_ITERATIONS)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    name = "reward_round_trip"
+    name += "" if args.iterations == ROUND_TRIP_ITERATIONS else f"_{args.iterations}"
     tables = []
     with tempfile.TemporaryDirectory() as scratch, make_pool(args.workers) as pool:
         for seed in args.seeds:
             out = Path(scratch) / str(seed)
-            table = reward_round_trip(pool, out, ROUND_TRIP_ITERATIONS, ROUND_TRIP_SAMPLES, seed)
+            table = reward_round_trip(pool, out, args.iterations, ROUND_TRIP_SAMPLES, seed)
             tables.append(table.assign(seed=seed))
     results = pd.concat(tables, ignore_index=True)
-    results.to_csv(HERE / "reward_round_trip.csv", index=False)
+    results.to_csv(HERE / f"{name}.csv", index=False)
     medians = results.groupby("features")[["l2", "residual_gradient", "conditioning"]].median()
     lines = [
         "# The reward round trip",
         "",
-        f"`python bench/reward_round_trip.py --seeds {' '.join(map(str, args.seeds))}`: ω* → "
-        f"REINFORCE ({ROUND_TRIP_ITERATIONS} iterations, 5 starts with a baseline each) → "
+        f"`python bench/reward_round_trip.py --seeds {' '.join(map(str, args.seeds))} --iterations "
+        f"{args.iterations}`: ω* → REINFORCE ({args.iterations} iterations, 5 starts with a "
+        "baseline each) → "
         f"{ROUND_TRIP_SAMPLES} episodes → GIRL → ω̂, per feature set and seed; the target is a median "
         "L2 ‖ω̂ − ω*‖ ≤ 0.1. Residual: ‖Jω*‖ / max column, how stationary the trained policy is.",
         "",
@@ -54,7 +60,7 @@ def main() -> None:
         markdown_table(medians.reset_index(), digits=3),
         "",
     ]
-    (HERE / "reward_round_trip.md").write_text("\n".join(lines))
+    (HERE / f"{name}.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
 
