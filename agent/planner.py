@@ -23,6 +23,7 @@ of the optimum that the grid resolves.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse
@@ -167,18 +168,21 @@ class PlannedPolicy:
     h: np.ndarray
     """(n_d, n_v) H(d_stop, v) of the module docstring."""
 
+    @cached_property
+    def pedals(self) -> np.ndarray:
+        """(A,) the grid's pedals, made once rather than on every step."""
+        return self.grid.pedals()
+
     def action_values(self, d: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(S, A) the held look-ahead's value of each pedal from states d (S,) m and v (S,) m/s."""
-        ahead = held_lookahead(
-            self.reward, self.gamma, self.scenario, d, v, self.grid.pedals(), self.grid.hold
-        )
+        ahead = held_lookahead(self.reward, self.gamma, self.scenario, d, v, self.pedals, self.grid.hold)
         lookup = grid_lookup(ahead.d_end, ahead.v_end, self.h.shape, self.grid)
         later = (self.h.ravel()[lookup.index] * lookup.weight).sum(axis=-1)
         return ahead.gain + self.gamma**self.grid.hold * np.where(ahead.alive, later, 0.0)
 
     def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
         values = self.action_values(np.array([float(obs[2])]), np.array([float(obs[0])]))
-        return float(self.grid.pedals()[int(np.argmax(values[0]))])
+        return float(self.pedals[int(np.argmax(values[0]))])
 
 
 def plan(
