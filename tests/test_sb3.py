@@ -23,6 +23,12 @@ from sb3_ddpg import rewarded_env  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
+def sb3_logs_in_tmp_path(tmp_path, monkeypatch):
+    """SB3's logger makes a folder in the system temp dir unless SB3_LOGDIR names one: keep it here."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3_logs"))
+
+
+@pytest.fixture(autouse=True)
 def one_torch_thread():
     """Small networks on a shared machine: more threads only contend (25 s instead of 1 s here)."""
     threads = torch.get_num_threads()
