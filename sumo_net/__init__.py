@@ -11,7 +11,11 @@ from sumo_net.trajectory import Trajectory, Verdict, success
 ENV_ID = "sumo_net/StopSign-v0"
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="sumo_net.env:StopSignEnv")
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="sumo_net.env:StopSignEnv",
+        vector_entry_point="sumo_net.vector_env:StopSignVectorEnv",
+    )
 
 __all__ = [
     "DEFAULT_SCENARIO",

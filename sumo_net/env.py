@@ -69,17 +69,59 @@ DRIVER_VTYPE = "sumo_driver"
 DEFAULT_INITIAL_SPEED = 60.0 / 3.6
 """Initial speed (m/s) when reset gets none: the paper's training start at the 60 km/h limit."""
 
+OBS_LOW = (0.0, -50.0, -50.0, 0.0, 0.0, 0.0)
+OBS_HIGH = (100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP)
+"""The observation's bounds, per `OBS_FIELDS` (m/s, m/s², m); the initial speed lies in
+[REST_SPEED, OBS_HIGH[0]]."""
+
 RENDER_MODES = ("ansi", "rgb_array", "human")
 """Every render mode the env knows; its `metadata` lists those that work here ("human": a display)."""
 
 
 def sumo_args(sumocfg: Path, seed: int, step_length: float) -> list[str]:
     """SUMO's command line for one episode (without the binary name)."""
+    return ["-c", str(sumocfg), *sumo_options(seed, step_length)]
+
+
+def sumo_options(seed: int, step_length: float) -> list[str]:
+    """SUMO's options of every simulation here: a seed, the step (s), no teleports, no logs, no end."""
     return [
-        "-c", str(sumocfg), "--seed", str(seed), "--step-length", f"{step_length:g}",
-        "--time-to-teleport", "-1", "--no-step-log", "true", "--no-warnings", "true",
-        "--duration-log.disable", "true", "--end", "-1",
+        "--seed", str(seed), "--step-length", f"{step_length:g}", "--time-to-teleport", "-1",
+        "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
+        "--end", "-1",
     ]  # fmt: skip
+
+
+def scenario_paths(given: str | Path | Sequence[str | Path] | None) -> list[str | Path]:
+    """The folders of a `scenario` argument or option: one folder (None: the shipped road), or
+    several."""
+    paths = [given or DEFAULT_SCENARIO] if isinstance(given, str | Path | None) else list(given)
+    if not paths:
+        raise InputError("scenario: give at least one scenario folder")
+    return paths
+
+
+def check_road(given: Any, roads: int) -> int:
+    """`given` as an index into `roads` roads, or `InputError` (one line)."""
+    if isinstance(given, bool) or not isinstance(given, int | np.integer):
+        raise InputError(f"road must be an index into the env's roads, got {given!r}")
+    if not 0 <= given < roads:
+        raise InputError(f"road {given} is not one of the env's {roads} roads")
+    return int(given)
+
+
+def check_initial_speed(given: Any) -> float:
+    """`given` (m/s) as an initial speed in [REST_SPEED, OBS_HIGH[0]], or `InputError` (one line)."""
+    v0 = float(given)
+    if not REST_SPEED <= v0 <= OBS_HIGH[0]:  # NaN fails too
+        raise InputError(f"initial_speed must be between {REST_SPEED} and {OBS_HIGH[0]:g} m/s, got {v0}")
+    return v0
+
+
+def observation_box() -> gym.spaces.Box:
+    """One ego's observation space: `OBS_FIELDS` within `OBS_LOW`..`OBS_HIGH`, float32."""
+    low, high = np.array(OBS_LOW, dtype=np.float32), np.array(OBS_HIGH, dtype=np.float32)
+    return gym.spaces.Box(low, high, dtype=np.float32)
 
 
 class StopSignEnv(gym.Env):
@@ -117,9 +159,7 @@ class StopSignEnv(gym.Env):
         self.render_mode = render_mode
         self.step_length = float(step_length)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
-        low = np.array([0.0, -50.0, -50.0, 0.0, 0.0, 0.0], dtype=np.float32)
-        high = np.array([100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP], dtype=np.float32)
-        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.observation_space = observation_box()
         self._scenarios: dict[Path, Scenario] = {}
         self.roads = self._roads(scenario)
         self.road = 0
@@ -148,21 +188,13 @@ class StopSignEnv(gym.Env):
         return self._scenarios[key]
 
     def _roads(self, given: str | Path | Sequence[str | Path] | None) -> tuple[Scenario, ...]:
-        """The scenarios of a `scenario` argument or option: one folder (None: the shipped road), or
-        several."""
-        paths = [given or DEFAULT_SCENARIO] if isinstance(given, str | Path | None) else list(given)
-        if not paths:
-            raise InputError("scenario: give at least one scenario folder")
-        return tuple(self._scenario(path) for path in paths)
+        """The scenarios of a `scenario` argument or option (`scenario_paths`)."""
+        return tuple(self._scenario(path) for path in scenario_paths(given))
 
     def _pick_road(self, given: Any) -> int:
         """The episode's road: `given` (an index into `roads`), else drawn when there are several."""
         if given is not None:
-            if isinstance(given, bool) or not isinstance(given, int | np.integer):
-                raise InputError(f"road must be an index into the env's roads, got {given!r}")
-            if not 0 <= given < len(self.roads):
-                raise InputError(f"road {given} is not one of the env's {len(self.roads)} roads")
-            return int(given)
+            return check_road(given, len(self.roads))
         return int(self.np_random.integers(len(self.roads))) if len(self.roads) > 1 else 0
 
     # -- gymnasium API -------------------------------------------------------------------------
@@ -178,10 +210,7 @@ class StopSignEnv(gym.Env):
         if self.roads[self.road] is not self.scenario:
             self.scenario = self.roads[self.road]
             self.dynamics = Dynamics(self.scenario.vehicle)
-        v0 = float(options.get("initial_speed", DEFAULT_INITIAL_SPEED))
-        v_max = float(self.observation_space.high[0])
-        if not REST_SPEED <= v0 <= v_max:  # NaN fails too
-            raise InputError(f"initial_speed must be between {REST_SPEED} and {v_max:g} m/s, got {v0}")
+        v0 = check_initial_speed(options.get("initial_speed", DEFAULT_INITIAL_SPEED))
         sumo_seed = int(self.np_random.integers(0, 2**31 - 1))
         args = sumo_args(self.scenario.sumocfg, sumo_seed, self.step_length)
         driver = options.get("driver")
