@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ import numpy as np
 
 from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
 from irl.policy_features import NAMES as FEATURE_NAMES
-from irl.policy_features import PolicyFeatureConfig, single_state_features
+from irl.policy_features import PolicyFeatureConfig, batch_state_features, single_state_features
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write
 
@@ -35,6 +36,18 @@ def actor_forward(layers: Layers, phi: list[float] | np.ndarray) -> float:
         x = np.maximum(w @ x + b, 0.0)
     w, b = layers[-1]
     return math.tanh(float(w[0] @ x + b[0]))
+
+
+def actor_forward_batch(layers: Layers, phi: np.ndarray) -> np.ndarray:
+    """μ(φ) for a batch (M, 9) → (M,), each row exactly `actor_forward`'s: a stacked matmul runs one
+    matrix-vector product per row, with the summation order of the single product (a plain (M, 9) @
+    (9, h) would not), and tanh is `math`'s (numpy's differs in the last bit)."""
+    x = np.asarray(phi, dtype=np.float64)
+    for w, b in layers[:-1]:
+        x = np.maximum(np.matmul(w, x[:, :, None])[:, :, 0] + b, 0.0)
+    w, b = layers[-1]
+    z = np.matmul(x[:, None, :], w[0][:, None])[:, 0, 0] + b[0]
+    return np.array([math.tanh(value) for value in z.tolist()])
 
 
 POLICY_FORMAT = "apprentice-drive ddpg policy"
@@ -61,6 +74,12 @@ class DDPGPolicy:
 
     def __call__(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> float:
         return actor_forward(self._layers, single_state_features(obs, self.features))
+
+    def act_batch(
+        self, obs: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
+    ) -> np.ndarray:
+        """Pedals (M,) for observations (M, 6); row i equals `self(obs[i])` bit for bit."""
+        return actor_forward_batch(self._layers, batch_state_features(obs, self.features))
 
     @staticmethod
     def from_layers(layers: Layers, info: dict[str, Any] | None = None) -> DDPGPolicy:

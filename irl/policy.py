@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from irl.policy_features import (
     DEFAULT_CONFIG,
     NAMES,
     PolicyFeatureConfig,
+    batch_state_features,
     features_from_rows,
     single_state_features,
 )
@@ -66,6 +68,17 @@ class LinearGaussianPolicy:
         phi = single_state_features(obs, self.features)
         mean = sum(w * x for w, x in zip(self._theta, phi, strict=True))
         return mean if self.deterministic else mean + self.sigma * float(rng.standard_normal())
+
+    def act_batch(self, obs: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """Pedals (M,) for observations (M, 6), ego i's noise from `rngs[i]`: row i equals
+        `self(obs[i], rngs[i])` bit for bit (θᵀφ summed left to right, as `__call__`'s `sum`)."""
+        phi = batch_state_features(obs, self.features)
+        mean = phi[:, 0] * self._theta[0]
+        for j in range(1, len(self._theta)):
+            mean = mean + phi[:, j] * self._theta[j]
+        if self.deterministic:
+            return mean
+        return mean + self.sigma * np.array([float(rng.standard_normal()) for rng in rngs])
 
     def greedy(self) -> LinearGaussianPolicy:
         """The same policy acting with its mean."""

@@ -22,6 +22,7 @@ Each feature is dimensionless and bounded on the states the car visits, so θ is
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -98,6 +99,7 @@ def _features(
     maximum,
     exp,
     where,
+    power=operator.pow,
 ):
     """The 9 features as a list, for floats (math) or arrays (numpy): one formula for both."""
     near_next = (d_lim_next < _desired_gap(v_lim_next, config)) & (v_lim_next < v_lim)
@@ -106,15 +108,17 @@ def _features(
     above_next = v > v_lim_next
     limit_gap = maximum(d_lim_next, 0.1)
     limit_term = where(
-        above_next, minimum((_desired_gap(v, config) / limit_gap) ** 2, config.gap_ratio_cap), 0.0
+        above_next, minimum(power(_desired_gap(v, config) / limit_gap, 2), config.gap_ratio_cap), 0.0
     )
     drive = maximum(v, config.power_speed) / config.power_speed
     stop_room = maximum(d_stop - config.s0, 0.5)
     return [
         1.0 + 0.0 * v,  # bias
-        (v / config.speed_scale) ** 3,  # drag: the pedal that holds v grows with v³
-        (1.0 - minimum(ratio, 1.0) ** 4) * drive * exp(-limit_term),  # IDM free term 1 − (v/v0)^δ, δ = 4
-        minimum((_desired_gap(v, config) / maximum(d_stop, 0.1)) ** 2, config.gap_ratio_cap),  # (s*/s)²
+        power(v / config.speed_scale, 3),  # drag: the pedal that holds v grows with v³
+        (1.0 - power(minimum(ratio, 1.0), 4)) * drive * exp(-limit_term),  # IDM free 1 − (v/v0)^δ, δ = 4
+        minimum(
+            power(_desired_gap(v, config) / maximum(d_stop, 0.1), 2), config.gap_ratio_cap
+        ),  # (s*/s)²
         minimum(v * v / (2.0 * stop_room) / G, config.deceleration_cap),  # v²/(2(d − s0)), in g
         exp(-d_stop / config.distance_scale),  # how near the stop line is
         maximum(ratio - 1.0, 0.0),  # overspeed share: above the desired speed v0
@@ -156,6 +160,29 @@ def features_from_rows(rows, config: PolicyFeatureConfig = DEFAULT_CONFIG) -> np
 def single_state_features(obs, config: PolicyFeatureConfig = DEFAULT_CONFIG) -> list[float]:
     """φ(s) of one observation in plain floats: the rollout hot loop (numpy on 9 numbers is slower)."""
     return _features(*(float(x) for x in obs[:6]), config, min, max, math.exp, _choose)
+
+
+def batch_state_features(obs: np.ndarray, config: PolicyFeatureConfig = DEFAULT_CONFIG) -> np.ndarray:
+    """φ(s) of a batch of observations (M, 6) → (M, 9), each row exactly `single_state_features`'.
+
+    The formula runs on columns with numpy's arithmetic, minimum, maximum and where (exact IEEE
+    operations, the same as on floats), but `exp` and powers per element with `math`'s: numpy's
+    differ in the last bit on a few percent of states, which would make a batched episode drift from
+    the same episode run one step at a time (the vector env's promise is equality, bit for bit).
+    """
+    columns = np.asarray(obs, dtype=np.float64).T[:6]  # float32 → float64, exactly as float() does
+    phi = _features(*columns, config, np.minimum, np.maximum, _math_exp, np.where, _math_power)
+    return np.stack(np.broadcast_arrays(*phi), axis=-1)
+
+
+def _math_exp(x: np.ndarray) -> np.ndarray:
+    """`math.exp` of each element (numpy's own exp differs in the last bit on some)."""
+    return np.array([math.exp(value) for value in x.tolist()])
+
+
+def _math_power(x: np.ndarray, exponent: int) -> np.ndarray:
+    """Python's float power of each element (libm's pow; numpy's differs in the last bit on some)."""
+    return np.array([value**exponent for value in x.tolist()])
 
 
 def _choose(condition: bool, if_true: float, if_false: float) -> float:

@@ -17,38 +17,22 @@ import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import partial
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
+from sumo_net.cases import Case, Policy, case_seeds
 from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError
 from sumo_net.progress import progress_bar
 from sumo_net.trajectory import Trajectory
+from sumo_net.vector_env import StopSignVectorEnv
+from sumo_net.vector_rollout import BATCH_SIZE, can_batch, case_chunks, run_cases
 
 Item = TypeVar("Item")
 Result = TypeVar("Result")
-
-
-@dataclass(frozen=True)
-class Case:
-    """One episode to run: a scenario (folder or .sumocfg; None = the default road), a start, a seed."""
-
-    initial_speed: float
-    """Initial speed (m/s)."""
-    seed: int
-    scenario: str | None = None
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-class Policy(Protocol):
-    """A picklable policy: observation (`sumo_net.OBS_FIELDS`) and a noise generator → pedal."""
-
-    def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float: ...
 
 
 def stratified_speeds(low: float, high: float, distinct: int, episodes: int) -> np.ndarray:
@@ -57,12 +41,6 @@ def stratified_speeds(low: float, high: float, distinct: int, episodes: int) -> 
     `episodes`). Episodes that share a start can share a policy-gradient baseline (`irl.girl`)."""
     per_speed = -(-episodes // distinct)
     return np.repeat(np.linspace(low, high, distinct), per_speed)[:episodes]
-
-
-def case_seeds(case: Case) -> tuple[int, np.random.Generator]:
-    """The env's reset seed and the policy's generator for a case: independent streams of its seed."""
-    env_seq, policy_seq = np.random.SeedSequence(case.seed).spawn(2)
-    return int(env_seq.generate_state(1)[0]), np.random.default_rng(policy_seq)
 
 
 def run_episode(env: StopSignEnv, case: Case, policy: Policy) -> Trajectory:
@@ -93,7 +71,9 @@ class WorkerError(RuntimeError):
 LostItem = Callable[[Any, str], Any]
 """`on_lost(item, message)`: the result that stands for an item whose worker process died running it."""
 
-_worker_env: StopSignEnv | None = None
+_worker_env: StopSignEnv | StopSignVectorEnv | None = None
+"""This worker's env: the single env, or the vector env for work wrapped in `OnVectorEnv` (one libsumo
+per process: the kind asked for replaces the other)."""
 _worker_step_length = 0.1
 _worker_started: Any = None
 """The pool's queue of the items its workers start (their indices): after a worker dies, the items
@@ -112,6 +92,32 @@ def _init_worker(step_length: float, started: Any = None) -> None:
     _worker_started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     atexit.register(_close_worker_env)
+
+
+@dataclass(frozen=True)
+class OnVectorEnv:
+    """Work that runs on a worker's vector env (`BATCH_SIZE` egos, DISABLED autoreset) instead of its
+    single env: `fn(venv, item)`."""
+
+    fn: Callable[[StopSignVectorEnv, Any], Any]
+
+    def __call__(self, env: StopSignVectorEnv, item: Any) -> Any:
+        return self.fn(env, item)
+
+
+def env_for(
+    fn: Callable, env: StopSignEnv | StopSignVectorEnv | None, step_length: float
+) -> StopSignEnv | StopSignVectorEnv:
+    """The env `fn` runs on (the vector env for `OnVectorEnv`): `env` when it is of that kind, else a
+    new one (`env` closed first, freeing this process's libsumo for it)."""
+    vector = isinstance(fn, OnVectorEnv)
+    if env is not None and isinstance(env, StopSignVectorEnv) == vector:
+        return env
+    if env is not None:
+        env.close()
+    if vector:
+        return StopSignVectorEnv(BATCH_SIZE, step_length=step_length, autoreset_mode="Disabled")
+    return StopSignEnv(step_length=step_length)
 
 
 def _close_worker_env() -> None:
@@ -163,8 +169,7 @@ def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any, index: int
     if index >= 0 and _worker_started is not None:
         _worker_started.put(index)
     try:
-        if _worker_env is None:
-            _worker_env = StopSignEnv(step_length=_worker_step_length)
+        _worker_env = env_for(fn, _worker_env, _worker_step_length)
         return fn(_worker_env, item)
     except Exception as error:
         stand_in = _portable(error)
@@ -187,7 +192,7 @@ class RolloutPool:
             raise ValueError("workers must be ≥ 0")
         self.workers = workers
         self.step_length = step_length
-        self._local: StopSignEnv | None = None
+        self._local: StopSignEnv | StopSignVectorEnv | None = None
         self._executor: ProcessPoolExecutor | None = None
         self._started: Any = None
         if workers > 0:
@@ -228,9 +233,7 @@ class RolloutPool:
         try:
             calls: Iterable[Result]
             if self._executor is None:
-                if self._local is None:
-                    self._local = StopSignEnv(step_length=self.step_length)
-                calls = (fn(self._local, item) for item in items)
+                calls = (self._call_here(fn, item) for item in items)
             else:
                 call = partial(_call_in_worker, fn)
                 futures = [self._executor.submit(call, item) for item in items]
@@ -253,6 +256,11 @@ class RolloutPool:
                 future.cancel()
             bar.close()
         return results
+
+    def _call_here(self, fn: Callable, item: Any) -> Any:
+        """`fn(env, item)` on this process's env (`workers = 0`)."""
+        self._local = env_for(fn, self._local, self.step_length)
+        return fn(self._local, item)
 
     def _map_settled(
         self, fn: Callable, items: Sequence[Item], on_lost: LostItem, bar: Any
@@ -315,7 +323,15 @@ class RolloutPool:
     def run(
         self, policy: Policy, cases: Sequence[Case], progress: str | None = None
     ) -> list[Trajectory]:
-        """Run `policy` on every case; the trajectories come back in the order of `cases`."""
+        """Run `policy` on every case; the trajectories come back in the order of `cases`.
+
+        A batch policy (`sumo_net.vector_rollout.BatchPolicy`) runs as one batch of cases per worker,
+        on its vector env; any other one episode at a time. Either way each case's trajectory is the
+        one `run_episode` gives it."""
+        if can_batch(policy):
+            work = OnVectorEnv(partial(run_cases, policy=policy))
+            chunks = self.map(work, case_chunks(cases, max(self.workers, 1)), progress)
+            return [trajectory for chunk in chunks for trajectory in chunk]
         return self.map(partial(run_episode, policy=policy), cases, progress)
 
     def close(self) -> None:

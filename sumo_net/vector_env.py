@@ -256,7 +256,10 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
 
     def _load(self, given: str | Path | Sequence[str | Path] | None) -> None:
         """(Re)start SUMO on the roads of `given`: their net (merged when several), their vTypes."""
-        scenarios = [self._scenario(path) for path in scenario_paths(given)]
+        paths = scenario_paths(given)
+        scenarios = [self._scenario(path) for path in paths]
+        self.paths = tuple(Path(path).resolve() for path in paths)
+        """The folders (or .sumocfg files) of `roads`, resolved."""
         several = len(scenarios) > 1
         self.roads = tuple(
             _road(scenario, i, f"r{i}_" if several else "") for i, scenario in enumerate(scenarios)

@@ -1,0 +1,134 @@
+"""Many cases at once: whole episodes of a batch policy on the vector env, one SUMO for all its egos.
+
+`run_cases` gives each case the trajectory `sumo_net.rollout.run_episode` gives it on the single env,
+bit for bit: its ego is reset with the case's env seed and start speed, its policy noise comes from the
+case's own generator (`case_seeds`), and the vector env drives each ego as the single env does
+(`sumo_net.vector_env`). So the trajectories depend neither on the batch size nor on which cases share
+a batch. A policy batches when it has `act_batch` (`BatchPolicy`); the rest run one episode at a time.
+
+Cases on several roads run road by road (a reload of the simulation per road, as each single-env
+reset does anyway), so no merged net is built for them.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from sumo_net.cases import Case, case_seeds
+from sumo_net.env import DEFAULT_INITIAL_SPEED, DEFAULT_SCENARIO
+from sumo_net.trajectory import Trajectory
+from sumo_net.vector_env import StopSignVectorEnv
+
+BATCH_SIZE = 64
+"""Egos in a worker's vector env: at N = 64 SUMO's step costs ≈ 1 µs a car (bench/results.md)."""
+
+
+class BatchPolicy(Protocol):
+    """A picklable policy that acts on a batch: observations (M, 6) and one generator per row →
+    pedals (M,), row i what the policy would give for `obs[i]` and `rngs[i]` alone."""
+
+    def act_batch(self, obs: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray: ...
+
+
+def can_batch(policy: Any) -> bool:
+    """Whether `policy` acts on batches (`BatchPolicy`)."""
+    return callable(getattr(policy, "act_batch", None))
+
+
+def case_chunks(cases: Sequence[Case], workers: int, size: int = BATCH_SIZE) -> list[list[Case]]:
+    """`cases` in order, cut into at least `workers` contiguous chunks of at most `size`, as even
+    as they come: each chunk is one worker's batch."""
+    count = max(workers, -(-len(cases) // size), 1)
+    bounds = np.linspace(0, len(cases), count + 1).round().astype(int)
+    return [list(cases[a:b]) for a, b in itertools.pairwise(bounds.tolist()) if b > a]
+
+
+def run_cases(venv: StopSignVectorEnv, cases: Sequence[Case], policy: BatchPolicy) -> list[Trajectory]:
+    """Each case's whole episode, `venv.num_envs` at a time; trajectories in the order of `cases`."""
+    by_road: dict[str, list[int]] = {}
+    for index, case in enumerate(cases):
+        road = case.scenario if case.scenario is not None else str(DEFAULT_SCENARIO)
+        by_road.setdefault(road, []).append(index)
+    results: list[Trajectory | None] = [None] * len(cases)
+    for road, indices in by_road.items():
+        batch = _RoadBatch(venv, road, [cases[i] for i in indices], policy)
+        for index, trajectory in zip(indices, batch.run(), strict=True):
+            results[index] = trajectory
+    return results  # type: ignore[return-value]
+
+
+class _RoadBatch:
+    """The cases of one road on the vector env: each slot runs a case, then the next one waiting."""
+
+    def __init__(
+        self, venv: StopSignVectorEnv, road: str, cases: list[Case], policy: BatchPolicy
+    ) -> None:
+        self.venv, self.road, self.cases, self.policy = venv, road, cases, policy
+        n = venv.num_envs
+        self.waiting = deque(range(len(cases)))
+        self.slot_case = np.full(n, -1)
+        self.rngs: list[Any] = [None] * n
+        self.states: list[list[np.ndarray]] = [[] for _ in cases]
+        self.pedals: list[list[float]] = [[] for _ in cases]
+        self.results: list[Trajectory | None] = [None] * len(cases)
+
+    def run(self) -> list[Trajectory]:
+        venv = self.venv
+        actions = np.zeros((venv.num_envs, 1), dtype=np.float32)
+        self._start(np.arange(venv.num_envs), reload=venv.paths != (Path(self.road).resolve(),))
+        while (self.slot_case >= 0).any():
+            run = np.flatnonzero(self.slot_case >= 0)
+            obs = venv.states[run, 1:].astype(np.float32)
+            pedals = self.policy.act_batch(obs, [self.rngs[slot] for slot in run])
+            actions[:] = 0.0
+            actions[run, 0] = pedals  # float32, as `run_episode`'s action array
+            _, _, terminated, truncated, info = venv.step(actions)
+            rows = venv.states[run]
+            for j, slot in enumerate(run.tolist()):
+                case = self.slot_case[slot]
+                self.pedals[case].append(float(pedals[j]))
+                self.states[case].append(rows[j])
+            ended = run[(terminated | truncated)[run]]
+            for slot in ended.tolist():
+                self._finish(slot, info["outcome"][slot], float(info["d_final"][slot]))
+            if ended.size and self.waiting:
+                self._start(ended)
+        return self.results  # type: ignore[return-value]
+
+    def _start(self, slots: np.ndarray, reload: bool = False) -> None:
+        """Reset the free `slots` with the next waiting cases (with a reload: on this road)."""
+        n = self.venv.num_envs
+        mask = np.zeros(n, dtype=bool)
+        seeds: list[int | None] = [None] * n
+        speeds = np.full(n, DEFAULT_INITIAL_SPEED)
+        for slot in slots.tolist():
+            if not self.waiting:
+                break
+            case = self.waiting.popleft()
+            self.slot_case[slot] = case
+            seeds[slot], self.rngs[slot] = case_seeds(self.cases[case])
+            speeds[slot] = self.cases[case].initial_speed
+            mask[slot] = True
+        options: dict[str, Any] = {"reset_mask": mask, "initial_speed": speeds}
+        if reload:
+            options["scenario"] = self.road
+        _, info = self.venv.reset(seed=seeds, options=options)
+        for slot in np.flatnonzero(mask).tolist():
+            self.states[self.slot_case[slot]] = [info["state"][slot].copy()]
+
+    def _finish(self, slot: int, outcome: str, d_final: float) -> None:
+        case = self.slot_case[slot]
+        self.results[case] = Trajectory(
+            states=np.array(self.states[case], dtype=np.float64),
+            pedal=np.array(self.pedals[case], dtype=np.float64),
+            outcome=outcome,
+            d_final=d_final,
+            meta=self.cases[case].as_dict(),
+        )
+        self.slot_case[slot] = -1
