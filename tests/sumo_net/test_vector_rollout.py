@@ -1,0 +1,61 @@
+"""Batch policies on the vector env: each case's trajectory is the single env's, whatever the batch."""
+
+import numpy as np
+import pytest
+
+from irl.policy import LinearGaussianPolicy
+from sumo_net import Case, RolloutPool, StopSignEnv, run_episode
+from sumo_net.vector_env import StopSignVectorEnv
+from sumo_net.vector_rollout import case_chunks, run_cases
+
+KMH = 1 / 3.6
+THETA = np.array([0.05, -0.3, 0.4, -0.5, -0.2, 0.0, -0.3, -0.2, -0.1])
+"""A linear policy that brakes for the line from every start here (its noise varies each episode)."""
+
+
+@pytest.fixture(scope="module")
+def cases(limit_drop_scenario):
+    drop = str(limit_drop_scenario.folder)
+    return [
+        Case(initial_speed=(30 + 5 * (i % 9)) * KMH, seed=i, scenario=drop if i % 3 == 1 else None)
+        for i in range(11)
+    ]
+
+
+@pytest.fixture(scope="module")
+def single(cases):
+    env = StopSignEnv()
+    try:
+        return [run_episode(env, case, LinearGaussianPolicy(THETA, 0.05)) for case in cases]
+    finally:
+        env.close()
+
+
+def assert_same(mine, theirs):
+    assert len(mine) == len(theirs)
+    for a, b in zip(mine, theirs, strict=True):
+        np.testing.assert_array_equal(a.states, b.states)
+        np.testing.assert_array_equal(a.pedal, b.pedal)
+        assert (a.outcome, a.d_final, a.meta) == (b.outcome, b.d_final, b.meta)
+
+
+@pytest.mark.parametrize("slots", [1, 4, 64])
+def test_run_cases_gives_each_case_its_single_env_episode(cases, single, slots):
+    """Fewer slots than cases: slots take the next case as theirs end; two roads, one reload each."""
+    with StopSignVectorEnv(slots, autoreset_mode="Disabled") as venv:
+        assert_same(run_cases(venv, cases, LinearGaussianPolicy(THETA, 0.05)), single)
+    assert len({t.outcome for t in single} | {len(t) for t in single}) > 2  # varied episodes
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_the_pool_runs_batch_policies_on_vector_envs(cases, single, workers):
+    with RolloutPool(workers) as pool:
+        assert_same(pool.run(LinearGaussianPolicy(THETA, 0.05), cases), single)
+
+
+def test_case_chunks_cut_in_order():
+    cases = list(range(10))
+    assert case_chunks(cases, 2) == [cases[:5], cases[5:]]
+    assert case_chunks(cases, 1, size=4) == [cases[:3], cases[3:7], cases[7:]]
+    assert case_chunks(cases[:1], 2) == [cases[:1]]
+    assert case_chunks([], 2) == []
