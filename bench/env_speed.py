@@ -36,6 +36,21 @@ def env_steps_per_second(episodes: int, policy: Policy = ConstantPedal(0.0)) -> 
         env.close()
 
 
+def vector_steps_per_second(num_envs: int, steps: int, pedal: float = 0.0) -> tuple[float, int]:
+    """Car-steps per second of the vector env (`num_envs` egos, constant `pedal`, each ego reset on
+    its own by the next-step autoreset, at 30–70 km/h), and the car-steps; one process, one core."""
+    from sumo_net.vector_env import StopSignVectorEnv
+
+    with StopSignVectorEnv(num_envs) as venv:
+        speeds = np.linspace(30, 70, num_envs) / 3.6
+        venv.reset(seed=0, options={"initial_speed": speeds})
+        actions = np.full((num_envs, 1), pedal, dtype=np.float32)
+        start = time.perf_counter()
+        for _ in range(steps):
+            venv.step(actions)
+        return num_envs * steps / (time.perf_counter() - start), num_envs * steps
+
+
 def traci_steps_per_second(episodes: int) -> tuple[float, int]:
     """`env_steps_per_second` (constant pedal) of a process's second env, the one on TraCI."""
     first = StopSignEnv()

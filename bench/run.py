@@ -33,6 +33,7 @@ from bench.env_speed import (
     reinforce_iteration_seconds,
     reset_drift,
     traci_steps_per_second,
+    vector_steps_per_second,
 )
 
 HERE = Path(__file__).resolve().parent
@@ -65,6 +66,8 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
         ("env steps/s, the trained DDPG acting", f"{env['ddpg_steps_per_s']:,.0f}", "≥ 15,000"),
         ("raw libsumo loop, same calls", f"{env['raw_libsumo_steps_per_s']:,.0f}", ""),
         ("env steps/s on TraCI (a process's second env)", f"{env['traci_steps_per_s']:,.0f}", ""),
+        ("vector env car-steps/s, N = 64, constant pedal", f"{env['vector_64_steps_per_s']:,.0f}", ""),
+        ("vector env (N = 64) / env, one core", f"{env['vector_ratio']:.2f}", "≥ 3"),
         ("env / raw (constant pedal)", f"{env['ratio']:.2f}", "≥ 0.5"),
         ("env with DDPG / raw", f"{env['ddpg_ratio']:.2f}", "≥ 0.5"),
         *scaling_rows("rollout pool", "episodes/s", pool, "episodes_per_s", 1),
@@ -184,7 +187,10 @@ def main() -> None:
         ddpg_rate, _ = env_steps_per_second(200, DDPGPolicy.load(trained / DDPG_POLICY))
         raw_rate, _ = raw_steps_per_second(episodes=200)
         traci_rate, _ = traci_steps_per_second(episodes=200)
+        vector_rate, _ = vector_steps_per_second(64, steps=2000)
         results["env"] = {
+            "vector_64_steps_per_s": vector_rate,
+            "vector_ratio": vector_rate / env_rate,
             "env_steps_per_s": env_rate,
             "ddpg_steps_per_s": ddpg_rate,
             "raw_libsumo_steps_per_s": raw_rate,

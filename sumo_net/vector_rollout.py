@@ -26,7 +26,7 @@ from sumo_net.trajectory import Trajectory
 from sumo_net.vector_env import StopSignVectorEnv
 
 BATCH_SIZE = 64
-"""Egos in a worker's vector env: at N = 64 SUMO's step costs ≈ 1 µs a car (bench/results.md)."""
+"""Egos in a worker's vector env (`make bench` measures the vector env at this N)."""
 
 
 class BatchPolicy(Protocol):
