@@ -56,11 +56,9 @@ from irl.reward import Reward
 from sumo_net.env import StopSignEnv
 from sumo_net.files import write_json
 from sumo_net.pools import make_pool
-from sumo_net.rollout import Case, OnVectorEnv, RolloutPool, run_episode
+from sumo_net.rollout import Case, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import Trajectory
-from sumo_net.vector_env import StopSignVectorEnv
-from sumo_net.vector_rollout import can_batch, case_chunks, run_cases
 
 EVALUATION_DIR = "evaluation"
 """The evaluation folder inside a run (the default of `--out`)."""
@@ -134,75 +132,17 @@ def run_item(env: StopSignEnv, item: WorkItem) -> ItemResult:
     Catching every exception here is deliberate: a broken case must not stop the batch, and its
     record says what went wrong.
     """
+    record = _case_record(item)
     try:
         if item.error:
             raise RuntimeError(item.error)
         trajectory = drive(env, item)
     except Exception as error:  # recorded in the results: see the docstring
         return _error_result(item, f"{type(error).__name__}: {error}")
-    return _measured(item, trajectory)
-
-
-def _measured(item: WorkItem, trajectory: Trajectory) -> ItemResult:
-    """An item's result: its metrics record and its states."""
-    record = _case_record(item) | {"approach_m": float(trajectory["d_stop"][0])}
+    record["approach_m"] = float(trajectory["d_stop"][0])
     return ItemResult(
         {**record, **trajectory_metrics(trajectory, item.reward), "error": ""}, trajectory.states
     )
-
-
-def run_item_batch(venv: StopSignVectorEnv, items: Sequence[WorkItem]) -> list[ItemResult]:
-    """The worker function of a batch: items of one batch policy, run together on the worker's
-    vector env (each case's episode is the one `run_item` gives it), road by road: a failure becomes
-    the error record of each item on that road, as `run_item` makes one item's."""
-    by_road: dict[str | None, list[int]] = {}
-    for i, item in enumerate(items):
-        by_road.setdefault(item.case.scenario, []).append(i)
-    results: list[ItemResult | None] = [None] * len(items)
-    for indices in by_road.values():
-        road = [items[i] for i in indices]
-        cases = [Case(item.case.initial_speed, item.case.seed, item.case.scenario) for item in road]
-        try:
-            trajectories = run_cases(venv, cases, road[0].spec.policy)
-            done = [_measured(item, t) for item, t in zip(road, trajectories, strict=True)]
-        except Exception as error:  # recorded in the results: see run_item
-            done = [_error_result(item, f"{type(error).__name__}: {error}") for item in road]
-        for i, result in zip(indices, done, strict=True):
-            results[i] = result
-    return results  # type: ignore[return-value]
-
-
-def _batches(item: WorkItem) -> bool:
-    """Whether an item runs in a batch: a batch policy on a road that built."""
-    return not item.error and item.spec.preset is None and can_batch(item.spec.policy)
-
-
-def run_items(pool: Any, items: Sequence[WorkItem]) -> list[ItemResult]:
-    """Every item's result, in order: those of batch policies (`_batches`) as batches of one
-    policy on the workers' vector envs (on a `RolloutPool`), the others one episode at a time."""
-    batched = (
-        [i for i, item in enumerate(items) if _batches(item)] if isinstance(pool, RolloutPool) else []
-    )
-    by_policy: dict[str, list[int]] = {}
-    for i in batched:
-        by_policy.setdefault(items[i].policy, []).append(i)
-    chunks = [c for group in by_policy.values() for c in case_chunks(group, max(pool.workers, 1))]
-    results: list[ItemResult | None] = [None] * len(items)
-
-    def lost_chunk(chunk: list[WorkItem], message: str) -> list[ItemResult]:
-        return [lost_item(item, message) for item in chunk]
-
-    work = OnVectorEnv(run_item_batch)
-    chunk_items = [[items[i] for i in chunk] for chunk in chunks]
-    ran = pool.map(work, chunk_items, progress="evaluate (batches)", on_lost=lost_chunk)
-    for chunk, chunk_results in zip(chunks, ran, strict=True):
-        for i, result in zip(chunk, chunk_results, strict=True):
-            results[i] = result
-    single = [i for i in range(len(items)) if results[i] is None]
-    ran = pool.map(run_item, [items[i] for i in single], progress="evaluate", on_lost=lost_item)
-    for i, result in zip(single, ran, strict=True):
-        results[i] = result
-    return results  # type: ignore[return-value]
 
 
 def lost_item(item: WorkItem, message: str) -> ItemResult:
@@ -326,7 +266,7 @@ def evaluate(
         keys = item_keys(items, len(policies) * len(cases))
         todo = [index for index, key in enumerate(keys) if key not in reusable]
         episodes_start = time.perf_counter()
-        ran = run_items(pool, [items[i] for i in todo])
+        ran = pool.map(run_item, [items[i] for i in todo], progress="evaluate", on_lost=lost_item)
         episodes_s = time.perf_counter() - episodes_start
     results = [reusable.get(key) for key in keys]
     for index, result in zip(todo, ran, strict=True):
