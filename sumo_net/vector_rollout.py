@@ -3,8 +3,10 @@
 `run_cases` gives each case the trajectory `sumo_net.rollout.run_episode` gives it on the single env,
 bit for bit: its ego is reset with the case's env seed and start speed, its policy noise comes from the
 case's own generator (`case_seeds`), and the vector env drives each ego as the single env does
-(`sumo_net.vector_env`). So the trajectories depend neither on the batch size nor on which cases share
-a batch. A policy batches when it has `act_batch` (`BatchPolicy`); the rest run one episode at a time.
+(`sumo_net.vector_env`). One policy drives every case, or each case has its own: egos of several
+policies then share the batch, each policy acting once a step on its own egos' rows. So the
+trajectories depend neither on the batch size nor on which cases share a batch. A policy batches when
+it has `act_batch` (`BatchPolicy`); the rest run one episode at a time.
 
 Cases on several roads run road by road (a reload of the simulation per road, as each single-env
 reset does anyway), so no merged net is built for them.
@@ -49,27 +51,44 @@ def case_chunks(cases: Sequence[Case], workers: int, size: int = BATCH_SIZE) -> 
     return [list(cases[a:b]) for a, b in itertools.pairwise(bounds.tolist()) if b > a]
 
 
-def run_cases(venv: StopSignVectorEnv, cases: Sequence[Case], policy: BatchPolicy) -> list[Trajectory]:
-    """Each case's whole episode, `venv.num_envs` at a time; trajectories in the order of `cases`."""
+def run_cases(
+    venv: StopSignVectorEnv, cases: Sequence[Case], policy: BatchPolicy | Sequence[BatchPolicy]
+) -> list[Trajectory]:
+    """Each case's whole episode, `venv.num_envs` at a time; trajectories in the order of `cases`.
+
+    `policy`: one for every case, or a sequence of one per case."""
+    policies = list(policy) if isinstance(policy, Sequence) else [policy] * len(cases)
+    if len(policies) != len(cases):
+        raise ValueError(f"{len(policies)} policies for {len(cases)} cases")
     by_road: dict[str, list[int]] = {}
     for index, case in enumerate(cases):
         road = case.scenario if case.scenario is not None else str(DEFAULT_SCENARIO)
         by_road.setdefault(road, []).append(index)
     results: list[Trajectory | None] = [None] * len(cases)
     for road, indices in by_road.items():
-        batch = _RoadBatch(venv, road, [cases[i] for i in indices], policy)
+        road_policies = [policies[i] for i in indices]
+        batch = _RoadBatch(venv, road, [cases[i] for i in indices], road_policies)
         for index, trajectory in zip(indices, batch.run(), strict=True):
             results[index] = trajectory
     return results  # type: ignore[return-value]
 
 
 class _RoadBatch:
-    """The cases of one road on the vector env: each slot runs a case, then the next one waiting."""
+    """The cases of one road on the vector env: each slot runs a case, then the next one waiting.
+
+    `policies[i]` drives case i; each distinct policy acts once a step, on its egos' rows."""
 
     def __init__(
-        self, venv: StopSignVectorEnv, road: str, cases: list[Case], policy: BatchPolicy
+        self,
+        venv: StopSignVectorEnv,
+        road: str,
+        cases: list[Case],
+        policies: list[BatchPolicy],
     ) -> None:
-        self.venv, self.road, self.cases, self.policy = venv, road, cases, policy
+        self.venv, self.road, self.cases = venv, road, cases
+        distinct = {id(policy): policy for policy in policies}
+        self.policies = list(distinct.values())
+        self.case_policy = np.array([list(distinct).index(id(p)) for p in policies], dtype=int)
         n = venv.num_envs
         self.waiting = deque(range(len(cases)))
         self.slot_case = np.full(n, -1)
@@ -85,7 +104,7 @@ class _RoadBatch:
         while (self.slot_case >= 0).any():
             run = np.flatnonzero(self.slot_case >= 0)
             obs = venv.states[run, 1:].astype(np.float32)
-            pedals = self.policy.act_batch(obs, [self.rngs[slot] for slot in run])
+            pedals = self._act(run, obs)
             actions[:] = 0.0
             actions[run, 0] = pedals  # float32, as `run_episode`'s action array
             _, _, terminated, truncated, info = venv.step(actions)
@@ -100,6 +119,20 @@ class _RoadBatch:
             if ended.size and self.waiting:
                 self._start(ended)
         return self.results  # type: ignore[return-value]
+
+    def _act(self, run: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Pedals (M,) of the running slots `run` (M,) from their observations (M, 6), each from
+        its case's policy."""
+        if len(self.policies) == 1:
+            return self.policies[0].act_batch(obs, [self.rngs[slot] for slot in run])
+        which = self.case_policy[self.slot_case[run]]
+        pedals = np.empty(len(run), dtype=np.float64)
+        for k, policy in enumerate(self.policies):
+            rows = np.flatnonzero(which == k)
+            if rows.size:
+                rngs = [self.rngs[slot] for slot in run[rows].tolist()]
+                pedals[rows] = policy.act_batch(obs[rows], rngs)
+        return pedals
 
     def _start(self, slots: np.ndarray, reload: bool = False) -> None:
         """Reset the free `slots` with the next waiting cases (with a reload: on this road)."""

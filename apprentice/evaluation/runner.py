@@ -1,11 +1,14 @@
 """Batch evaluation: every policy on every case of a batch, in worker processes, with metrics per case.
 
 The cases come from a batch file (`apprentice.evaluation.batch`), the run's roads and policies from
-`apprentice.evaluation.resolve`. `evaluate` runs whole episodes on `RolloutPool` workers. Each case
-carries its own seed, so the numbers do not depend on the number of workers; a case that fails (a broken
-scenario, a dead worker) comes back as a record with its error, and the others still run; evaluated
-again into the same folder, only those run again (`apprentice.evaluation.rerun`). It writes, under the
-evaluation folder (`apprentice.evaluation.results`):
+`apprentice.evaluation.resolve`. `evaluate` runs whole episodes on `RolloutPool` workers: those of
+batch policies (`sumo_net.vector_rollout.BatchPolicy`) road by road on the workers' vector envs, every
+batch policy's episodes on a road in one batch (`run_items`), the others one at a time; either way an
+episode is the one the single env gives it. Each case carries its own seed, so the numbers do not
+depend on the number of workers; a case that fails (a broken scenario, a dead worker) comes back as a
+record with its error, and the others still run; evaluated again into the same folder, only those run
+again (`apprentice.evaluation.rerun`). It writes, under the evaluation folder
+(`apprentice.evaluation.results`):
 
     metrics.csv (+ metrics.parquet when pyarrow is importable)   one row per policy and case
     summary.csv                                                   per policy and family (seen / unseen)
@@ -56,9 +59,11 @@ from irl.reward import Reward
 from sumo_net.env import StopSignEnv
 from sumo_net.files import write_json
 from sumo_net.pools import make_pool
-from sumo_net.rollout import Case, run_episode
+from sumo_net.rollout import Case, OnVectorEnv, RolloutPool, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import Trajectory
+from sumo_net.vector_env import StopSignVectorEnv
+from sumo_net.vector_rollout import can_batch, run_cases
 
 EVALUATION_DIR = "evaluation"
 """The evaluation folder inside a run (the default of `--out`)."""
@@ -95,6 +100,12 @@ def _scenario(folder: str) -> Scenario:
     return Scenario.load(folder)
 
 
+def episode_case(item: WorkItem) -> Case:
+    """The rollout case of `item`'s episode: its start speed (m/s), seed and road."""
+    case = item.case
+    return Case(initial_speed=case.initial_speed, seed=case.seed, scenario=case.scenario)
+
+
 def drive(env: StopSignEnv, item: WorkItem) -> Trajectory:
     """One whole episode of `item`'s policy on its case (SUMO's driver model for `sumo`)."""
     from irl.demos.sumo_drivers import ExpertEpisode, run_expert_episode
@@ -102,11 +113,10 @@ def drive(env: StopSignEnv, item: WorkItem) -> Trajectory:
     case = item.case
     if case.scenario is None:
         raise ScenarioError(case.case_id, "no scenario folder")
-    episode_case = Case(initial_speed=case.initial_speed, seed=case.seed, scenario=case.scenario)
     if item.spec.preset is not None:
         driver = reference_driver(_scenario(case.scenario), item.spec.preset)
-        return run_expert_episode(env, ExpertEpisode(episode_case, item.spec.source, driver))
-    return run_episode(env, episode_case, item.spec.policy)
+        return run_expert_episode(env, ExpertEpisode(episode_case(item), item.spec.source, driver))
+    return run_episode(env, episode_case(item), item.spec.policy)
 
 
 def _case_record(item: WorkItem) -> dict[str, Any]:
@@ -132,17 +142,80 @@ def run_item(env: StopSignEnv, item: WorkItem) -> ItemResult:
     Catching every exception here is deliberate: a broken case must not stop the batch, and its
     record says what went wrong.
     """
-    record = _case_record(item)
     try:
         if item.error:
             raise RuntimeError(item.error)
         trajectory = drive(env, item)
     except Exception as error:  # recorded in the results: see the docstring
         return _error_result(item, f"{type(error).__name__}: {error}")
-    record["approach_m"] = float(trajectory["d_stop"][0])
+    return _measured(item, trajectory)
+
+
+def _measured(item: WorkItem, trajectory: Trajectory) -> ItemResult:
+    """An item's result: its metrics record and its states."""
+    record = _case_record(item) | {"approach_m": float(trajectory["d_stop"][0])}
     return ItemResult(
         {**record, **trajectory_metrics(trajectory, item.reward), "error": ""}, trajectory.states
     )
+
+
+def run_road_batch(venv: StopSignVectorEnv, items: Sequence[WorkItem]) -> list[ItemResult] | None:
+    """The worker function of a road batch: batch policies' items on one road, run together on the
+    worker's vector env (each policy acting on its own egos), each episode the one `run_item` gives.
+
+    On any failure None: the items then run one at a time (`run_items`), so that each failing item
+    gets its own error record, as `run_item` makes it.
+    """
+    try:
+        cases = [episode_case(item) for item in items]
+        trajectories = run_cases(venv, cases, [item.spec.policy for item in items])
+        return [_measured(item, t) for item, t in zip(items, trajectories, strict=True)]
+    except Exception:  # the items run again one at a time, which records their errors
+        return None
+
+
+def batches(item: WorkItem) -> bool:
+    """Whether an item runs in a road batch: a batch policy on a road that was built."""
+    return (
+        not item.error
+        and item.case.scenario is not None
+        and item.spec.preset is None
+        and can_batch(item.spec.policy)
+    )
+
+
+def road_batches(items: Sequence[WorkItem]) -> list[list[int]]:
+    """The indices of the items that batch (`batches`), one list per road across policies, the
+    largest first (the pool hands them out in this order, so the last ones to start are short)."""
+    by_road: dict[str, list[int]] = {}
+    for index, item in enumerate(items):
+        if batches(item):
+            by_road.setdefault(str(item.case.scenario), []).append(index)
+    return sorted(by_road.values(), key=len, reverse=True)
+
+
+def run_items(pool: Any, items: Sequence[WorkItem]) -> list[ItemResult]:
+    """Every item's result, in order: on a `RolloutPool`, batch policies' items in road batches on
+    the workers' vector envs (`run_road_batch`), then the others one episode at a time, with those of
+    a batch that failed or whose worker died (so a dead worker fails only the item that kills it)."""
+    units = road_batches(items) if isinstance(pool, RolloutPool) else []
+    results: list[ItemResult | None] = [None] * len(items)
+    if units:
+        work = [[items[i] for i in unit] for unit in units]
+        ran = pool.map(OnVectorEnv(run_road_batch), work, "evaluate: road batches", _lost_batch)
+        for unit, unit_results in zip(units, ran, strict=True):
+            for index, result in zip(unit, unit_results or [None] * len(unit), strict=True):
+                results[index] = result
+    single = [index for index, result in enumerate(results) if result is None]
+    ran = pool.map(run_item, [items[i] for i in single], progress="evaluate", on_lost=lost_item)
+    for index, result in zip(single, ran, strict=True):
+        results[index] = result
+    return results  # type: ignore[return-value]
+
+
+def _lost_batch(items: Sequence[WorkItem], message: str) -> None:
+    """A road batch whose worker died (the pool's `on_lost`): None, its items run one at a time."""
+    return None
 
 
 def lost_item(item: WorkItem, message: str) -> ItemResult:
@@ -266,7 +339,7 @@ def evaluate(
         keys = item_keys(items, len(policies) * len(cases))
         todo = [index for index, key in enumerate(keys) if key not in reusable]
         episodes_start = time.perf_counter()
-        ran = pool.map(run_item, [items[i] for i in todo], progress="evaluate", on_lost=lost_item)
+        ran = run_items(pool, [items[i] for i in todo])
         episodes_s = time.perf_counter() - episodes_start
     results = [reusable.get(key) for key in keys]
     for index, result in zip(todo, ran, strict=True):
