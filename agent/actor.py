@@ -18,7 +18,12 @@ import numpy as np
 
 from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
 from irl.policy_features import NAMES as FEATURE_NAMES
-from irl.policy_features import PolicyFeatureConfig, batch_state_features, single_state_features
+from irl.policy_features import (
+    BatchFeatures,
+    PolicyFeatureConfig,
+    batch_state_features,
+    single_state_features,
+)
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write
 
@@ -79,7 +84,18 @@ class DDPGPolicy:
         self, obs: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
     ) -> np.ndarray:
         """Pedals (M,) for observations (M, 6); row i equals `self(obs[i])` bit for bit."""
-        return actor_forward_batch(self._layers, batch_state_features(obs, self.features))
+        return self.act_features(batch_state_features(obs, self.features))
+
+    @property
+    def batch_features(self) -> BatchFeatures:
+        """The φ map `act_features` takes (`sumo_net.vector_rollout.FeaturePolicy`)."""
+        return BatchFeatures(self.features)
+
+    def act_features(
+        self, phi: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
+    ) -> np.ndarray:
+        """`act_batch` from the batch's features φ (M, 9) (`batch_features` of its observations)."""
+        return actor_forward_batch(self._layers, phi)
 
     @staticmethod
     def from_layers(layers: Layers, info: dict[str, Any] | None = None) -> DDPGPolicy:

@@ -18,6 +18,7 @@ import numpy as np
 from irl.policy_features import (
     DEFAULT_CONFIG,
     NAMES,
+    BatchFeatures,
     PolicyFeatureConfig,
     batch_state_features,
     features_from_rows,
@@ -72,7 +73,15 @@ class LinearGaussianPolicy:
     def act_batch(self, obs: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
         """Pedals (M,) for observations (M, 6), ego i's noise from `rngs[i]`: row i equals
         `self(obs[i], rngs[i])` bit for bit (θᵀφ summed left to right, as `__call__`'s `sum`)."""
-        phi = batch_state_features(obs, self.features)
+        return self.act_features(batch_state_features(obs, self.features), rngs)
+
+    @property
+    def batch_features(self) -> BatchFeatures:
+        """The φ map `act_features` takes (`sumo_net.vector_rollout.FeaturePolicy`)."""
+        return BatchFeatures(self.features)
+
+    def act_features(self, phi: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """`act_batch` from the batch's features φ (M, 9) (`batch_features` of its observations)."""
         mean = phi[:, 0] * self._theta[0]
         for j in range(1, len(self._theta)):
             mean = mean + phi[:, j] * self._theta[j]

@@ -175,6 +175,18 @@ def batch_state_features(obs: np.ndarray, config: PolicyFeatureConfig = DEFAULT_
     return np.stack(np.broadcast_arrays(*phi), axis=-1)
 
 
+@dataclass(frozen=True)
+class BatchFeatures:
+    """`batch_state_features` with `config`, as a value: policies whose `batch_features` compare equal
+    share one φ of a batch (`sumo_net.vector_rollout` computes it once a step for all their egos)."""
+
+    config: PolicyFeatureConfig = DEFAULT_CONFIG
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """φ (M, 9) of observations (M, 6)."""
+        return batch_state_features(obs, self.config)
+
+
 def _math_exp(x: np.ndarray) -> np.ndarray:
     """`math.exp` of each element (numpy's own exp differs in the last bit on some)."""
     return np.array([math.exp(value) for value in x.tolist()])

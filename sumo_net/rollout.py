@@ -72,8 +72,8 @@ LostItem = Callable[[Any, str], Any]
 """`on_lost(item, message)`: the result that stands for an item whose worker process died running it."""
 
 _worker_env: StopSignEnv | StopSignVectorEnv | None = None
-"""This worker's env: the single env, or the vector env for work wrapped in `OnVectorEnv` (one libsumo
-per process: the kind asked for replaces the other)."""
+"""This worker's env: the single env, or the vector env for work wrapped in `OnVectorEnv` (or an
+`EnvByItem`'s vector items); one libsumo per process: the kind asked for replaces the other."""
 _worker_step_length = 0.1
 _worker_started: Any = None
 """The pool's queue of the items its workers start (their indices): after a worker dies, the items
@@ -105,12 +105,28 @@ class OnVectorEnv:
         return self.fn(env, item)
 
 
+@dataclass(frozen=True)
+class EnvByItem:
+    """Work whose items each pick their env: `on_vector(venv, item)` on the vector env (as
+    `OnVectorEnv`) for an item that `vector(item)` picks, else `on_single(env, item)`. One `map` then
+    runs both kinds, each worker switching env when the kind changes (a new SUMO: put each kind's
+    items together)."""
+
+    vector: Callable[[Any], bool]
+    on_vector: Callable[[StopSignVectorEnv, Any], Any]
+    on_single: Callable[[StopSignEnv, Any], Any]
+
+    def __call__(self, env: Any, item: Any) -> Any:
+        return (self.on_vector if self.vector(item) else self.on_single)(env, item)
+
+
 def env_for(
-    fn: Callable, env: StopSignEnv | StopSignVectorEnv | None, step_length: float
+    fn: Callable, env: StopSignEnv | StopSignVectorEnv | None, step_length: float, item: Any = None
 ) -> StopSignEnv | StopSignVectorEnv:
-    """The env `fn` runs on (the vector env for `OnVectorEnv`): `env` when it is of that kind, else a
-    new one (`env` closed first, freeing this process's libsumo for it)."""
-    vector = isinstance(fn, OnVectorEnv)
+    """The env `fn` runs `item` on (the vector env for `OnVectorEnv`, and for `EnvByItem`'s vector
+    items): `env` when it is of that kind, else a new one (`env` closed first, freeing this process's
+    libsumo for it)."""
+    vector = isinstance(fn, OnVectorEnv) or (isinstance(fn, EnvByItem) and fn.vector(item))
     if env is not None and isinstance(env, StopSignVectorEnv) == vector:
         return env
     if env is not None:
@@ -169,7 +185,7 @@ def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any, index: int
     if index >= 0 and _worker_started is not None:
         _worker_started.put(index)
     try:
-        _worker_env = env_for(fn, _worker_env, _worker_step_length)
+        _worker_env = env_for(fn, _worker_env, _worker_step_length, item)
         return fn(_worker_env, item)
     except Exception as error:
         stand_in = _portable(error)
@@ -259,7 +275,7 @@ class RolloutPool:
 
     def _call_here(self, fn: Callable, item: Any) -> Any:
         """`fn(env, item)` on this process's env (`workers = 0`)."""
-        self._local = env_for(fn, self._local, self.step_length)
+        self._local = env_for(fn, self._local, self.step_length, item)
         return fn(self._local, item)
 
     def _map_settled(

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -36,6 +36,16 @@ class BatchPolicy(Protocol):
     pedals (M,), row i what the policy would give for `obs[i]` and `rngs[i]` alone."""
 
     def act_batch(self, obs: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray: ...
+
+
+class FeaturePolicy(BatchPolicy, Protocol):
+    """A batch policy that acts on features of the observations: `act_batch(obs, rngs)` is
+    `act_features(batch_features(obs), rngs)`. Policies whose `batch_features` compare equal share
+    one feature computation a step in a batch (`run_cases` with one policy per case)."""
+
+    batch_features: Callable[[np.ndarray], np.ndarray]
+
+    def act_features(self, phi: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray: ...
 
 
 def can_batch(policy: Any) -> bool:
@@ -122,16 +132,27 @@ class _RoadBatch:
 
     def _act(self, run: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Pedals (M,) of the running slots `run` (M,) from their observations (M, 6), each from
-        its case's policy."""
+        its case's policy; the features policies share (`FeaturePolicy`) once for all their rows."""
+        rngs = [self.rngs[slot] for slot in run.tolist()]
         if len(self.policies) == 1:
-            return self.policies[0].act_batch(obs, [self.rngs[slot] for slot in run])
+            return self.policies[0].act_batch(obs, rngs)
         which = self.case_policy[self.slot_case[run]]
         pedals = np.empty(len(run), dtype=np.float64)
+        shared: list[tuple[Any, np.ndarray]] = []  # (feature map, its features of every row)
         for k, policy in enumerate(self.policies):
             rows = np.flatnonzero(which == k)
-            if rows.size:
-                rngs = [self.rngs[slot] for slot in run[rows].tolist()]
-                pedals[rows] = policy.act_batch(obs[rows], rngs)
+            if not rows.size:
+                continue
+            row_rngs = [rngs[i] for i in rows.tolist()]
+            if not callable(getattr(policy, "act_features", None)):
+                pedals[rows] = policy.act_batch(obs[rows], row_rngs)
+                continue
+            features = policy.batch_features
+            phi = next((phi for known, phi in shared if known == features), None)
+            if phi is None:
+                phi = features(obs)
+                shared.append((features, phi))
+            pedals[rows] = policy.act_features(phi[rows], row_rngs)
         return pedals
 
     def _start(self, slots: np.ndarray, reload: bool = False) -> None:

@@ -59,7 +59,7 @@ from irl.reward import Reward
 from sumo_net.env import StopSignEnv
 from sumo_net.files import write_json
 from sumo_net.pools import make_pool
-from sumo_net.rollout import Case, OnVectorEnv, RolloutPool, run_episode
+from sumo_net.rollout import Case, EnvByItem, RolloutPool, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import Trajectory
 from sumo_net.vector_env import StopSignVectorEnv
@@ -195,27 +195,40 @@ def road_batches(items: Sequence[WorkItem]) -> list[list[int]]:
 
 
 def run_items(pool: Any, items: Sequence[WorkItem]) -> list[ItemResult]:
-    """Every item's result, in order: on a `RolloutPool`, batch policies' items in road batches on
-    the workers' vector envs (`run_road_batch`), then the others one episode at a time, with those of
-    a batch that failed or whose worker died (so a dead worker fails only the item that kills it)."""
+    """Every item's result, in order. On a `RolloutPool`, one `map` runs the road batches of batch
+    policies' items (`road_batches`, on the workers' vector envs, the largest first) and then the
+    other items one episode at a time (a worker that finishes its batches takes up single episodes);
+    the items of a batch that failed or whose worker died then run one at a time, so that each
+    failure is recorded for its own item and a dead worker fails only the item that kills it."""
     units = road_batches(items) if isinstance(pool, RolloutPool) else []
+    batched = {index for unit in units for index in unit}
+    singles = [index for index in range(len(items)) if index not in batched]
+    work: list[Any] = [[items[i] for i in unit] for unit in units] + [items[i] for i in singles]
+    fn = EnvByItem(_is_road_batch, run_road_batch, run_item)
+    ran = pool.map(fn, work, progress="evaluate", on_lost=_lost_unit)
     results: list[ItemResult | None] = [None] * len(items)
-    if units:
-        work = [[items[i] for i in unit] for unit in units]
-        ran = pool.map(OnVectorEnv(run_road_batch), work, "evaluate: road batches", _lost_batch)
-        for unit, unit_results in zip(units, ran, strict=True):
-            for index, result in zip(unit, unit_results or [None] * len(unit), strict=True):
-                results[index] = result
-    single = [index for index, result in enumerate(results) if result is None]
-    ran = pool.map(run_item, [items[i] for i in single], progress="evaluate", on_lost=lost_item)
-    for index, result in zip(single, ran, strict=True):
+    for unit, unit_results in zip(units, ran[: len(units)], strict=True):
+        for index, result in zip(unit, unit_results or [None] * len(unit), strict=True):
+            results[index] = result
+    for index, result in zip(singles, ran[len(units) :], strict=True):
         results[index] = result
+    again = [index for index, result in enumerate(results) if result is None]
+    if again:
+        ran = pool.map(run_item, [items[i] for i in again], progress="evaluate", on_lost=lost_item)
+        for index, result in zip(again, ran, strict=True):
+            results[index] = result
     return results  # type: ignore[return-value]
 
 
-def _lost_batch(items: Sequence[WorkItem], message: str) -> None:
-    """A road batch whose worker died (the pool's `on_lost`): None, its items run one at a time."""
-    return None
+def _is_road_batch(unit: Any) -> bool:
+    """Whether a unit of `run_items`' work is a road batch (a list of items) or a single item."""
+    return isinstance(unit, list)
+
+
+def _lost_unit(unit: Any, message: str) -> ItemResult | None:
+    """The result of a unit whose worker died (the pool's `on_lost`): a single item's error record
+    (`lost_item`); None for a road batch, whose items then run one at a time."""
+    return None if _is_road_batch(unit) else lost_item(unit, message)
 
 
 def lost_item(item: WorkItem, message: str) -> ItemResult:
