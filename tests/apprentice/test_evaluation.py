@@ -300,6 +300,77 @@ def test_a_worker_killed_mid_episode_fails_only_its_case(run, batch, tmp_path):
     assert (tmp_path / "out" / "evaluation.json").is_file()
 
 
+class KillsItsWorkerAt50InBatches(KillsItsWorkerAt50):
+    """`KillsItsWorkerAt50` as a batch policy: a batch holding a 50 km/h start kills its worker."""
+
+    def act_batch(self, obs: np.ndarray, rngs) -> np.ndarray:
+        return np.array([self(row, rng) for row, rng in zip(obs, rngs, strict=True)])
+
+
+def test_a_worker_killed_in_a_road_batch_fails_only_its_case(run, batch, tmp_path):
+    """The batch dies with its worker; its items then run one at a time, and only the killer's 50
+    km/h case is lost."""
+    from apprentice.evaluation.resolve import PolicySpec, load_run, resolve_policy
+    from apprentice.evaluation.runner import evaluate
+
+    the_run = load_run(run)
+    killer = PolicySpec("killer", "killer", policy=KillsItsWorkerAt50InBatches())
+    policies = [resolve_policy(the_run, "expert"), killer]
+    evaluation = evaluate(the_run, load_batch(batch), policies, tmp_path / "out", workers=2)
+    errors = evaluation.metrics.set_index(["policy", "case_id"])["error"]
+    assert errors["killer", "unseen-a150-v50"].startswith("WorkerError: ")
+    assert (errors.drop(("killer", "unseen-a150-v50")) == "").all()  # the expert shared its batch
+
+
+class OneAtATime:
+    """A batch policy without `act_batch`: the evaluation runs it one episode at a time."""
+
+    def __init__(self, policy) -> None:
+        self.policy = policy
+
+    def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
+        return self.policy(obs, rng)
+
+
+def test_road_batches_give_the_tables_of_single_episodes(run, batch, tmp_path):
+    """Three batch policies (two linear, one DDPG actor: one φ a step for all) share each road's
+    batch; the same policies one episode at a time write the same files, byte for byte."""
+    from agent.actor import DDPGPolicy
+    from apprentice.evaluation.resolve import (
+        PolicySpec,
+        load_run,
+        prepare_scenarios,
+        resolve_policy,
+    )
+    from apprentice.evaluation.runner import evaluate, road_batches, work_items
+
+    the_run = load_run(run)
+    expert = resolve_policy(the_run, "expert")
+    rng = np.random.default_rng(0)
+    actor = DDPGPolicy(
+        (rng.normal(0, 0.3, (8, 9)), rng.normal(0, 0.3, (1, 8))), (np.zeros(8), np.zeros(1))
+    )
+    learned = {"expert": expert.policy, "braver": expert.policy.with_theta(expert.policy.theta * 0.9)}
+    learned["actor"] = actor
+    outs = {}
+    for kind, wrap in (("batched", lambda p: p), ("single", OneAtATime)):
+        policies = [resolve_policy(the_run, "sumo")]
+        policies += [PolicySpec(name, name, policy=wrap(p)) for name, p in learned.items()]
+        cases, errors = prepare_scenarios(the_run, load_batch(batch).cases)
+        units = road_batches(work_items(the_run, policies, cases, errors, [], None))
+        assert [len(unit) for unit in units] == ([3, 3] if kind == "batched" else [])  # 2 roads
+        outs[kind] = tmp_path / kind
+        evaluate(the_run, load_batch(batch), policies, outs[kind], workers=2)
+    for name in ("metrics.csv", "summary.csv", "style_cases.csv", "style.csv"):
+        assert (outs["batched"] / name).read_text() == (outs["single"] / name).read_text(), name
+    assert (load_metrics(outs["batched"] / "metrics.csv")["error"] == "").all()
+    for name in ("expert", "braver", "actor", "reference"):
+        ours, theirs = (load_trajectories(o / "trajectories" / f"{name}.npz") for o in outs.values())
+        assert ours.keys() == theirs.keys() and len(ours) > 0
+        for case_id, states in ours.items():
+            np.testing.assert_array_equal(states, theirs[case_id])
+
+
 def _sumo_and_killer(run, marker):
     from apprentice.evaluation.resolve import PolicySpec, load_run, resolve_policy
 

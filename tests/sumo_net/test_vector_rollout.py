@@ -47,6 +47,38 @@ def test_run_cases_gives_each_case_its_single_env_episode(cases, single, slots):
     assert len({t.outcome for t in single} | {len(t) for t in single}) > 2  # varied episodes
 
 
+class BatchOnly:
+    """A batch policy without `act_features`: it acts on observations only."""
+
+    def __init__(self, policy: LinearGaussianPolicy) -> None:
+        self.policy = policy
+
+    def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
+        return self.policy(obs, rng)
+
+    def act_batch(self, obs: np.ndarray, rngs) -> np.ndarray:
+        return self.policy.act_batch(obs, rngs)
+
+
+def test_run_cases_with_a_policy_per_case_gives_each_its_own_episode(cases):
+    """Three policies share the batch (two with the same features, one acting on observations)."""
+    policies = [
+        LinearGaussianPolicy(THETA, 0.05),
+        LinearGaussianPolicy(THETA * 0.8, 0.02),
+        BatchOnly(LinearGaussianPolicy(THETA * 1.2, 0.05)),
+    ]
+    chosen = [policies[(i // 2) % 3] for i in range(len(cases))]  # each road has two or three
+    env = StopSignEnv()
+    try:
+        single = [run_episode(env, c, p) for c, p in zip(cases, chosen, strict=True)]
+    finally:
+        env.close()
+    with StopSignVectorEnv(4, autoreset_mode="Disabled") as venv:
+        assert_same(run_cases(venv, cases, chosen), single)
+        with pytest.raises(ValueError, match="2 policies for 11 cases"):
+            run_cases(venv, cases, chosen[:2])
+
+
 @pytest.mark.parametrize("workers", [0, 2])
 def test_the_pool_runs_batch_policies_on_vector_envs(cases, single, workers):
     with RolloutPool(workers) as pool:
