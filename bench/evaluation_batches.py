@@ -2,7 +2,7 @@
 time: wall, episode and CPU seconds on 1 and 2 workers, the two paths alternating, and whether their
 tables are byte-identical.
 
-    python bench/evaluation_batches.py --run runs/default --repeats 3
+    python bench/evaluation_batches.py --run runs/default --repeats 3 [--policies sumo,expert]
 
 The single path is the same evaluation with each batch policy wrapped in `OneAtATime` (no
 `act_batch`), so both paths run in this checkout on the same machine, back to back. CPU seconds
@@ -53,15 +53,18 @@ def timed(run, policies, out: Path, workers: int) -> dict[str, float]:
     return {"wall_s": wall, "episodes_s": evaluation.episodes_s, "cpu_s": cpu_seconds() - cpu}
 
 
-def compare(trained: Path, workers: list[int], repeats: int) -> tuple[list[str], bool]:
+def compare(
+    trained: Path, workers: list[int], repeats: int, names: list[str] | None = None
+) -> tuple[list[str], bool]:
     """Markdown rows (medians over `repeats`) per path and worker count, and whether the two paths
-    wrote the same tables. `trained` is copied first (its roads are built into the copy)."""
+    wrote the same tables. `trained` is copied first (its roads are built into the copy); `names`:
+    the policies (None: the run's, as `apprentice evaluate`)."""
     from apprentice.evaluation.resolve import load_run, resolve_policies
 
     with tempfile.TemporaryDirectory(prefix="evaluation-batches-") as tmp:
         shutil.copytree(trained, Path(tmp) / "run")
         run = load_run(Path(tmp) / "run")
-        batched, _ = resolve_policies(run, None)
+        batched, _ = resolve_policies(run, names)
         single = [s if s.policy is None else replace(s, policy=OneAtATime(s.policy)) for s in batched]
         paths = {"road batches": batched, "one at a time": single}
         outs = {name: Path(tmp) / name.replace(" ", "_") for name in paths}
@@ -90,9 +93,11 @@ def main() -> None:
     parser.add_argument("--run", type=Path, default=Path("runs/default"), help="a trained run folder")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--policies", help="comma-separated (default: the run's, as evaluate's)")
     args = parser.parse_args()
     load = os.getloadavg()[0]
-    rows, same = compare(args.run, args.workers, args.repeats)
+    names = args.policies.split(",") if args.policies else None
+    rows, same = compare(args.run, args.workers, args.repeats, names)
     print(
         f"load average (1 min) before: {load:.2f}, after: {os.getloadavg()[0]:.2f}; "
         f"tables byte-identical: {same}\n"
