@@ -43,6 +43,12 @@ def stratified_speeds(low: float, high: float, distinct: int, episodes: int) -> 
     return np.repeat(np.linspace(low, high, distinct), per_speed)[:episodes]
 
 
+def episode_count(item: Any) -> int:
+    """The episodes a work item runs, for progress bars: a batch (a list: cases or evaluation items
+    for one vector env) counts each of its elements, any other item one."""
+    return len(item) if isinstance(item, list) else 1
+
+
 def run_episode(env: StopSignEnv, case: Case, policy: Policy) -> Trajectory:
     """Run `policy` for one whole episode of `case` on `env` and return it as arrays."""
     env_seed, rng = case_seeds(case)
@@ -240,12 +246,13 @@ class RolloutPool:
         failure cancels the items not yet started and is raised here. With `on_lost`, a worker that
         dies fails only the item it ran (`_map_settled`), whose result is `on_lost(item, message)`.
         """
+        total = sum(map(episode_count, items))
         if on_lost is not None and self._executor is not None:
-            with progress_bar(len(items), progress, "ep", disable=progress is None) as bar:
+            with progress_bar(total, progress, "ep", disable=progress is None) as bar:
                 return self._map_settled(fn, items, on_lost, bar)
         results: list[Result] = []
         futures: list[Future] = []
-        bar = progress_bar(len(items), progress, "ep", disable=progress is None)
+        bar = progress_bar(total, progress, "ep", disable=progress is None)
         try:
             calls: Iterable[Result]
             if self._executor is None:
@@ -255,8 +262,8 @@ class RolloutPool:
                 futures = [self._executor.submit(call, item) for item in items]
                 calls = (future.result() for future in futures)
             for result in calls:
+                bar.update(episode_count(items[len(results)]))
                 results.append(result)
-                bar.update()
         except BrokenProcessPool as error:
             raise WorkerError(
                 f"a rollout worker process died (killed, out of memory, or its start failed) with "
@@ -293,7 +300,7 @@ class RolloutPool:
                 if self._run_indices(fn, items, [index], results, bar):
                     message = "its rollout worker process died running it (killed, out of memory)"
                     results[index] = on_lost(items[index], message)
-                    bar.update()
+                    bar.update(episode_count(items[index]))
             todo = [index for index in todo if index not in results]
         return [results[index] for index in range(len(items))]
 
@@ -309,7 +316,7 @@ class RolloutPool:
         for index, future in futures.items():
             try:
                 results[index] = future.result()
-                bar.update()
+                bar.update(episode_count(items[index]))
             except BrokenProcessPool:
                 broken = True
             except Exception as error:

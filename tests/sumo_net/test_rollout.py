@@ -55,3 +55,11 @@ def test_stratified_speeds_give_each_start_an_equal_share():
     np.testing.assert_allclose(stratified_speeds(10.0, 20.0, 3, 6), [10, 10, 15, 15, 20, 20])
     np.testing.assert_allclose(stratified_speeds(10.0, 20.0, 3, 5), [10, 10, 15, 15, 20])
     np.testing.assert_allclose(stratified_speeds(12.0, 12.0, 2, 2), [12, 12])
+
+
+def test_progress_counts_the_episodes_of_a_batch_not_the_batch():
+    from sumo_net.rollout import episode_count
+
+    cases = [Case(10.0, seed=i) for i in range(3)]
+    assert episode_count(cases) == 3
+    assert episode_count(cases[0]) == 1
