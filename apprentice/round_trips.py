@@ -46,7 +46,7 @@ from sumo_net.trajectory import Trajectory
 STYLES = ("normal", "aggressive", "conservative")
 TRUE_WEIGHTS = (0.6, 0.1, 0.3)
 """ω* of the reward round trip."""
-ROUND_TRIP_ITERATIONS = 300
+ROUND_TRIP_ITERATIONS = 900
 """REINFORCE's iterations on ω* in the reward round trip, all of them run (no convergence rule)."""
 ROUND_TRIP_SAMPLES = 5000
 """Episodes GIRL gets in the reward round trip (1000 per start speed)."""

@@ -1,6 +1,6 @@
 """The reward round trip over seeds: ω* → REINFORCE → samples → GIRL → ω̂, on both feature sets.
 
-`apprentice.round_trips.reward_round_trip` (as `apprentice validate` runs it: 300 REINFORCE iterations,
+`apprentice.round_trips.reward_round_trip` (as `apprentice validate` runs it: 900 REINFORCE iterations,
 5000 samples) for each seed; writes bench/reward_round_trip.md and .csv. The target: median L2
 ‖ω̂ − ω*‖ ≤ 0.1 on both feature sets.
 

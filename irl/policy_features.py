@@ -105,7 +105,7 @@ def _features(
     near_next = (d_lim_next < _desired_gap(v_lim_next, config)) & (v_lim_next < v_lim)
     v0 = where(near_next, v_lim_next, v_lim)  # the desired speed, reading the road ahead
     ratio = v / v0
-    above_next = v > v_lim_next
+    above_next = (v > v_lim_next) & (v_lim_next < v_lim)  # above a lower limit ahead
     limit_gap = maximum(d_lim_next, 0.1)
     limit_term = where(
         above_next, minimum(power(_desired_gap(v, config) / limit_gap, 2), config.gap_ratio_cap), 0.0
