@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import itertools
 import math
 import time
 from dataclasses import asdict, dataclass, fields
@@ -50,6 +49,7 @@ import torch
 from torch import nn
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
+from agent.mlp import FusedAdam, backward, forward, layer_views, mlp
 from agent.noise import NOISE_SIDES, GaussianPedalNoise
 from irl.policy_features import single_state_features
 from irl.reward import Reward, WeightedReward
@@ -176,22 +176,6 @@ class DDPGConfig:
         return DDPGConfig(**values)
 
 
-def mlp(sizes: list[int], squash: bool) -> nn.Sequential:
-    """Linear layers of these sizes with ReLU between them (and tanh after the last when `squash`).
-
-    The last layer starts at U(±3e-3) (Lillicrap et al. 2016, sec. 7): μ ≈ 0 (coasting) and Q ≈ 0.
-    """
-    layers: list[nn.Module] = []
-    for fan_in, fan_out in itertools.pairwise(sizes):
-        layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
-    layers.pop()
-    nn.init.uniform_(layers[-1].weight, -3e-3, 3e-3)
-    nn.init.uniform_(layers[-1].bias, -3e-3, 3e-3)
-    if squash:
-        layers.append(nn.Tanh())
-    return nn.Sequential(*layers)
-
-
 def linear_layers(actor: nn.Sequential) -> Layers:
     """Numpy views (no copies) of the actor's parameters: they follow the optimiser's in-place steps."""
     return [
@@ -288,7 +272,12 @@ class NStepWriter:
 
 
 class Learner:
-    """Actor, critic, their targets and Adam optimisers; `update` is one step of eqs. 7–8 and τ."""
+    """Actor, critic, their targets and Adam optimisers; `update` is one step of eqs. 7–8 and τ.
+
+    The networks are `nn.Sequential` modules (checkpoints hold their and the optimisers' state dicts);
+    `update` runs on views of their parameters through `agent.mlp`'s hand-written passes, bit for bit
+    the autograd update at a fraction of its per-call overhead (tests/agent/test_mlp.py).
+    """
 
     NETWORKS = ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt")
 
@@ -301,26 +290,40 @@ class Learner:
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), config.actor_lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), config.critic_lr, fused=True)
-        self._online = [*self.actor.parameters(), *self.critic.parameters()]
-        self._targets = [*self.actor_target.parameters(), *self.critic_target.parameters()]
+        self.actor_adam, self.critic_adam = FusedAdam(self.actor_opt), FusedAdam(self.critic_opt)
+        self.layers = {name: layer_views(getattr(self, name)) for name in self.NETWORKS[:4]}
+        self._online = [p.detach() for p in (*self.actor.parameters(), *self.critic.parameters())]
+        targets = (*self.actor_target.parameters(), *self.critic_target.parameters())
+        self._targets = [p.detach() for p in targets]
         self.tau = config.tau
+        self._actor_loss_grad = -torch.ones(()).expand(config.batch_size, 1) / config.batch_size
+        """∂(−mean Q)/∂Q: autograd's NegBackward then MeanBackward, −1 expanded and divided by N."""
+        self._one = torch.ones(())
+        """∂L/∂L, the root gradient autograd starts the critic's backward pass from."""
 
     def update(self, batch: list[torch.Tensor]) -> float:
-        """One critic step (eq. 7), one actor step (eq. 8), a soft target update; returns the loss L."""
+        """One critic step (eq. 7), one actor step (eq. 8), a soft target update; returns the loss L.
+
+        The gradients are autograd's: ∂L/∂Q by `mse_loss_backward`, the actor's ∂(−Q(s, μ(s)))/∂θ
+        through the critic's input column of the pedal and tanh's backward (no critic gradients).
+        """
         obs, action, reward, next_obs, discount = batch
-        with torch.no_grad():
-            next_q = self.critic_target(torch.cat([next_obs, self.actor_target(next_obs)], dim=1))
-            target = reward + discount * next_q
-        critic_loss = nn.functional.mse_loss(self.critic(torch.cat([obs, action], dim=1)), target)
-        self.critic_opt.zero_grad()
-        critic_loss.backward()
-        self.critic_opt.step()
-        actor_loss = -self.critic(torch.cat([obs, self.actor(obs)], dim=1)).mean()
-        self.actor_opt.zero_grad()
-        actor_loss.backward()  # also leaves gradients on the critic; its next zero_grad clears them
-        self.actor_opt.step()
-        with torch.no_grad():
-            torch._foreach_lerp_(self._targets, self._online, self.tau)
+        actor, critic = self.layers["actor"], self.layers["critic"]
+        next_action = torch.tanh(forward(self.layers["actor_target"], next_obs)[-1])
+        next_q = forward(self.layers["critic_target"], torch.cat([next_obs, next_action], dim=1))[-1]
+        target = reward + discount * next_q
+        activations = forward(critic, torch.cat([obs, action], dim=1))
+        q = activations[-1]
+        critic_loss = nn.functional.mse_loss(q, target)
+        grad_q = torch.ops.aten.mse_loss_backward(self._one, q, target, 1)  # 1: reduction "mean"
+        self.critic_adam.step(backward(critic, activations, grad_q)[0])
+        actor_activations = forward(actor, obs)
+        pedal = torch.tanh(actor_activations[-1])
+        activations = forward(critic, torch.cat([obs, pedal], dim=1))
+        _, grad_in = backward(critic, activations, self._actor_loss_grad, params=False, input_grad=True)
+        grad_pedal = torch.ops.aten.tanh_backward(grad_in[:, N_FEATURES:], pedal)
+        self.actor_adam.step(backward(actor, actor_activations, grad_pedal)[0])
+        torch._foreach_lerp_(self._targets, self._online, self.tau)
         return critic_loss.item()
 
     def state_dict(self) -> dict[str, Any]:
@@ -329,6 +332,8 @@ class Learner:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         for name in self.NETWORKS:
             getattr(self, name).load_state_dict(state[name])
+        self.actor_adam.bind()
+        self.critic_adam.bind()
 
 
 @dataclass
