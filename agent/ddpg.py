@@ -628,6 +628,7 @@ def _greedy_episode(
     road = episode_road(config.seed, episode, "greedy", len(base.roads))
     options = {"initial_speed": config.initial_speed, "start_position": None, "road": road}
     obs, _ = env.reset(seed=_episode_seed(config.seed, episode, "greedy"), options=options)
+    layers = [(w.astype(np.float64), b.astype(np.float64)) for w, b in layers]  # numpy's upcast, once
     states, pedals = [base.state_values], []
     action = np.zeros(1, dtype=np.float32)
     ret, discount = 0.0, 1.0

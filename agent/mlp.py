@@ -97,7 +97,11 @@ class FusedAdam:
         self.bind()
 
     def bind(self) -> None:
-        """Take the optimiser's state tensors, creating them as Adam's first step would."""
+        """Take the optimiser's state tensors, creating them as Adam's first step would.
+
+        Every parameter's step count is the same number, so all share one tensor (the first's) and a
+        step increments it once: `torch._foreach_add_` on six 0-d tensors costs more than the kernel.
+        """
         group = self.optimiser.param_groups[0]
         self.hyper = {
             "lr": group["lr"], "beta1": group["betas"][0], "beta2": group["betas"][1],
@@ -109,13 +113,16 @@ class FusedAdam:
                 state["step"] = torch.zeros((), dtype=torch.float32)
                 state["exp_avg"] = torch.zeros_like(p, memory_format=torch.preserve_format)
                 state["exp_avg_sq"] = torch.zeros_like(p, memory_format=torch.preserve_format)
-        self.steps = [state["step"] for state in states]
+        self.step_count = states[0]["step"]
+        if any(not torch.equal(state["step"], self.step_count) for state in states):
+            raise ValueError("FusedAdam needs the same step count for every parameter")
+        for state in states:
+            state["step"] = self.step_count
         self.exp_avgs = [state["exp_avg"] for state in states]
         self.exp_avg_sqs = [state["exp_avg_sq"] for state in states]
 
     def step(self, grads: list[torch.Tensor]) -> None:
         """One Adam step of every parameter with these gradients (in `parameters()` order)."""
-        torch._foreach_add_(self.steps, 1)
-        torch._fused_adam_(
-            self.params, grads, self.exp_avgs, self.exp_avg_sqs, [], self.steps, **self.hyper
-        )
+        self.step_count += 1
+        steps = [self.step_count] * len(self.params)
+        torch._fused_adam_(self.params, grads, self.exp_avgs, self.exp_avg_sqs, [], steps, **self.hyper)
