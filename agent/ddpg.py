@@ -28,9 +28,14 @@ The candidates, their results and why: `bench/ddpg_exploration.md`. On GIRL's re
 needs GIRL's γ rather than Table I's (`bench/ddpg_girl_reward.md`), so `make train` trains at it.
 
 Hyperparameters: Table I's γ and learning rates; the rest is ours and documented field by field in
-`DDPGConfig`. Determinism: one env in this process, every episode reset with a seed derived from the
-config's, numpy generators spawned from it, torch on one thread, so a seed and a config give one log,
-also across `resume` (the checkpoint holds networks, optimisers, memory and generator states).
+`DDPGConfig`. Determinism: training in one env of this process, every episode reset with a seed
+derived from the config's, numpy generators spawned from it, torch on one thread, so a seed and a
+config give one log, also across `resume` (the checkpoint holds networks, optimisers, memory and
+generator states), and with the greedy runs in a worker process or here (`train_ddpg`).
+
+Speed (one update per env step is most of the cost): the update runs on `agent.mlp`'s hand-written
+passes and fused Adam step, bit for bit autograd's; each greedy run goes on in a worker process
+(`agent.greedy`) while the next training episode trains. `bench/ddpg_speed.py` measures both.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ import copy
 import csv
 import math
 import time
+from concurrent.futures import Future
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import IO, Any
@@ -49,16 +55,24 @@ import torch
 from torch import nn
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
+from agent.greedy import (
+    GreedySettings,
+    GreedyWorker,
+    episode_road,
+    episode_seed,
+    float64_layers,
+    greedy_episode,
+    rewarded_env,
+)
 from agent.mlp import FusedAdam, backward, forward, layer_views, mlp
 from agent.noise import NOISE_SIDES, GaussianPedalNoise
 from irl.policy_features import single_state_features
 from irl.reward import Reward, WeightedReward
-from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
+from sumo_net.env import StopSignEnv
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import atomic_write, write_json
 from sumo_net.progress import progress_bar
 from sumo_net.scenario import Scenario
-from sumo_net.trajectory import Trajectory, success
 
 EXPLORATION: dict[str, dict[str, float | int]] = {
     "paper": {"noise_std": 3.0, "n_step": 1, "random_starts": 0.0},
@@ -164,6 +178,10 @@ class DDPGConfig:
             raise InputError("DDPG n_step, checkpoint_every and success_streak must be ≥ 1")
         if not 0.0 <= self.random_starts <= 1.0 or self.start_margin <= 2.0:
             raise InputError("DDPG random_starts must be in [0, 1] and start_margin above 2 m")
+
+    def greedy_settings(self) -> GreedySettings:
+        """What the greedy evaluations need (`agent.greedy`; the worker process imports no torch)."""
+        return GreedySettings(self.seed, self.initial_speed, self.gamma, self.scenario)
 
     def as_dict(self) -> dict[str, Any]:
         """The resolved fields as a plain dict (`config.json`)."""
@@ -360,7 +378,8 @@ total training steps so far, its return Σγ^k r_k (tail included), the mean cri
 (NaN before learning starts), the noise scale at its end, outcome and final d_stop (m); then the same
 for the greedy evaluation from `initial_speed` that follows it, with `sumo_net.success`'s verdict, its
 peak |a| (m/s²) and overspeed share; the roads (indices into the config's roads, 0 for one road) of the
-training and of the greedy episode; and the episode's wall time (s)."""
+training and of the greedy episode; and the wall time (s) since the previous row (their sum is the
+run's; with the greedy worker an episode trains while the previous one's greedy run goes on)."""
 
 WALL_TIME_COLUMNS = ("seconds",)
 """Log columns that differ between identical runs."""
@@ -386,10 +405,11 @@ class TrainingState:
         self.best_actor: dict[str, torch.Tensor] | None = None
         """The actor's weights after the episode whose greedy success had the best return so far."""
 
-    def keep_if_best(self, row: dict[str, Any]) -> None:
-        """Remember the actor if this episode's greedy run succeeded with the best return yet."""
+    def keep_if_best(self, row: dict[str, Any], actor: dict[str, torch.Tensor]) -> None:
+        """Keep `actor` (the weights the greedy run of `row` used) if it succeeded with the best
+        return yet."""
         if row["greedy_success"] and row["episode"] == best_episode(self.log):
-            self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
+            self.best_actor = actor
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -436,13 +456,16 @@ def train_ddpg(
     out_dir: str | Path,
     resume: bool = False,
     progress: bool = True,
+    greedy_worker: bool = True,
 ) -> DDPGResult:
     """Train DDPG on `reward` in one env of this process; write config, log, checkpoints and the policy.
 
     Files in `out_dir`: `config.json` (the config and the reward), `ddpg_log.csv` (a row per episode, as
     it goes), `ddpg.pt` (checkpoint every `checkpoint_every` episodes and at the end), `ddpg_policy.pt`.
     `resume`: continue from `ddpg.pt` if it exists (log rows after it are dropped and rerun); the run
-    reaches the same result as one never interrupted.
+    reaches the same result as one never interrupted. `greedy_worker`: run the greedy evaluations in
+    a worker process on the other core while training goes on (`_run_episodes`; the same results as
+    False, which runs them in this process).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -454,11 +477,14 @@ def train_ddpg(
     _write_log(out / "ddpg_log.csv", run.log)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
-    env = WeightedReward(StopSignEnv(config.scenario or DEFAULT_SCENARIO), reward, config.gamma)
+    worker = GreedyWorker(config.greedy_settings(), reward) if greedy_worker else None
+    env = rewarded_env(config.greedy_settings(), reward)
     try:
-        _run_episodes(run, env, config, out, record, progress)
+        _run_episodes(run, env, config, out, record, progress, worker)
     finally:
         env.close()
+        if worker is not None:
+            worker.close()
         torch.set_num_threads(threads)
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
     solved = solved_episode(table["greedy_success"].tolist(), config.success_streak)
@@ -478,34 +504,79 @@ def _run_episodes(
     out: Path,
     record: dict[str, Any],
     progress: bool,
+    worker: GreedyWorker | None,
 ) -> None:
-    """Training episodes, each followed by a greedy one, until `max_episodes` or solved (if asked).
+    """Training episodes, each followed by a greedy one, until `finished`; a log row per episode.
 
-    Appends each episode's row to `run.log` and `ddpg_log.csv`; checkpoints every `checkpoint_every`
-    episodes and at the end (`record`: the config and reward the checkpoint belongs to).
+    With a `worker`, episode k's greedy run goes on there while episode k + 1 trains ahead, on the
+    state k left; should row k finish training (`finished`), the state saved before k + 1 is restored,
+    so that log, checkpoints and weights are those of the one-after-the-other loop.
     """
+    if finished(run.log, config):
+        return
     layers = linear_layers(run.learner.actor)
-    streak = _streak([row["greedy_success"] for row in run.log])
     bar = progress_bar(config.max_episodes, "DDPG", "ep", disable=not progress, initial=len(run.log))
+    streak, clock = _streak([row["greedy_success"] for row in run.log]), time.perf_counter()
+    episode = len(run.log) + 1
+    row = _training_episode(run, env, layers, config, episode)
     try:
-        while not finished(run.log, config):
-            episode = len(run.log) + 1
-            started = time.perf_counter()
-            row = _training_episode(run, env, layers, config, episode)
-            row.update(_greedy_episode(env, layers, config, episode))
-            row["seconds"] = time.perf_counter() - started
-            run.log.append(row)
-            run.keep_if_best(row)
-            _append_log(out / "ddpg_log.csv", row)
+        while True:
+            actor = copy.deepcopy(run.learner.actor.state_dict())
+            greedy = _greedy_run(worker, env, layers, config, episode)
+            ahead = worker is not None and episode < config.max_episodes
+            before = copy.deepcopy(run.state_dict()) if ahead else None
+            next_row = _training_episode(run, env, layers, config, episode + 1) if ahead else None
+            row |= greedy.result()
+            row["seconds"], clock = time.perf_counter() - clock, time.perf_counter()
+            _log_row(run, row, actor, before, out, record, config)
             streak = streak + 1 if row["greedy_success"] else 0
-            if episode % config.checkpoint_every == 0:
-                _save_checkpoint(out / "ddpg.pt", record, run)
             bar.update(1)
             bar.set_postfix(greedy=row["greedy_outcome"], d=f"{row['greedy_stop_distance']:.1f}",
                             streak=streak, noise=f"{run.noise.std:.2g}")  # fmt: skip
-        _save_checkpoint(out / "ddpg.pt", record, run)
+            if finished(run.log, config):
+                if before is not None:  # undo the episode trained ahead
+                    run.load_state_dict({**before, "log": run.log, "best_actor": run.best_actor})
+                break
+            episode += 1
+            row = next_row or _training_episode(run, env, layers, config, episode)
+        _save_checkpoint(out / "ddpg.pt", record, run.state_dict())
     finally:
         bar.close()
+
+
+def _greedy_run(
+    worker: GreedyWorker | None, env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
+) -> Future:
+    """Episode's greedy run with the actor's current weights: started in `worker`, or run here (a
+    future already done)."""
+    if worker is not None:
+        return worker.submit(episode, layers)
+    done: Future = Future()
+    done.set_result(greedy_episode(env, float64_layers(layers), config.greedy_settings(), episode))
+    return done
+
+
+def _log_row(
+    run: TrainingState,
+    row: dict[str, Any],
+    actor: dict[str, torch.Tensor],
+    before: dict[str, Any] | None,
+    out: Path,
+    record: dict[str, Any],
+    config: DDPGConfig,
+) -> None:
+    """Append a finished row (with the training steps so far) to the log and `ddpg_log.csv`, keep its
+    `actor` if best, and checkpoint every `checkpoint_every` episodes: the state at the row's
+    episode's end (`before` the episode trained ahead, if any) with the log so far."""
+    row["env_steps"] = (run.log[-1]["env_steps"] if run.log else 0) + row["steps"]
+    run.log.append(row)
+    run.keep_if_best(row, actor)
+    _append_log(out / "ddpg_log.csv", row)
+    if row["episode"] % config.checkpoint_every == 0:
+        state = before or run.state_dict()
+        _save_checkpoint(
+            out / "ddpg.pt", record, {**state, "log": run.log, "best_actor": run.best_actor}
+        )
 
 
 def _training_episode(
@@ -518,7 +589,7 @@ def _training_episode(
     base: StopSignEnv = env.unwrapped
     road = episode_road(config.seed, episode, "train", len(base.roads))
     options = training_start(config, base.roads[road], run.start_rng) | {"road": road}
-    obs, info = env.reset(seed=_episode_seed(config.seed, episode, "train"), options=options)
+    obs, info = env.reset(seed=episode_seed(config.seed, episode, "train"), options=options)
     start_state = info["state"]
     writer = NStepWriter(run.memory, config.n_step, config.gamma)
     phi = single_state_features(obs)
@@ -545,7 +616,6 @@ def _training_episode(
         "start_d_stop": float(start_state["d_stop"]),
         "start_speed": float(start_state["v"]),
         "steps": steps,
-        "env_steps": (run.log[-1]["env_steps"] if run.log else 0) + steps,
         "return": ret,
         "critic_loss": loss_sum / updates if updates else math.nan,
         "noise": run.noise.std,
@@ -555,9 +625,9 @@ def _training_episode(
     }
 
 
-def _save_checkpoint(path: Path, record: dict[str, Any], run: TrainingState) -> None:
-    """`ddpg.pt`: the config and reward (`record`) and everything `TrainingState` holds."""
-    state = {**record, **run.state_dict()}
+def _save_checkpoint(path: Path, record: dict[str, Any], state: dict[str, Any]) -> None:
+    """`ddpg.pt`: the config and reward (`record`) and a `TrainingState.state_dict()`."""
+    state = {**record, **state}
     atomic_write(path, lambda f: torch.save(state, f), binary=True)
 
 
@@ -577,23 +647,6 @@ def _streak(greedy_success: list[bool]) -> int:
     for ok in greedy_success:
         run = run + 1 if ok else 0
     return run
-
-
-def episode_road(seed: int, episode: int, stream: str, roads: int) -> int:
-    """The road (index) of one episode's training (`train`: drawn uniformly from its own stream of
-    `seed` and the episode) or greedy run (`greedy`: the roads in turn, so that a streak of greedy
-    successes spans them). One road: 0, drawing nothing."""
-    if roads == 1:
-        return 0
-    if stream == "greedy":
-        return (episode - 1) % roads
-    return int(np.random.default_rng([seed, episode, 2]).integers(roads))
-
-
-def _episode_seed(seed: int, episode: int, stream: str) -> int:
-    """The env's reset seed for one episode's training (`train`) or greedy (`greedy`) run."""
-    sequence = np.random.SeedSequence([seed, episode, 0 if stream == "train" else 1])
-    return int(sequence.generate_state(1)[0])
 
 
 def training_start(config: DDPGConfig, scenario: Scenario, rng: np.random.Generator) -> dict[str, Any]:
@@ -617,42 +670,6 @@ def training_start(config: DDPGConfig, scenario: Scenario, rng: np.random.Genera
     cap = math.sqrt(2.0 * config.start_deceleration * (stop - position - 2.0))
     low, high = (min(v, cap) for v in config.start_speeds)
     return {"initial_speed": float(rng.uniform(low, high)), "start_position": position}
-
-
-def _greedy_episode(
-    env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
-) -> dict[str, Any]:
-    """Run the actor without noise from the departure at `initial_speed` on the episode's greedy road
-    (`episode_road`); its log columns."""
-    base: StopSignEnv = env.unwrapped
-    road = episode_road(config.seed, episode, "greedy", len(base.roads))
-    options = {"initial_speed": config.initial_speed, "start_position": None, "road": road}
-    obs, _ = env.reset(seed=_episode_seed(config.seed, episode, "greedy"), options=options)
-    layers = [(w.astype(np.float64), b.astype(np.float64)) for w, b in layers]  # numpy's upcast, once
-    states, pedals = [base.state_values], []
-    action = np.zeros(1, dtype=np.float32)
-    ret, discount = 0.0, 1.0
-    while True:
-        pedal = actor_forward(layers, single_state_features(obs))
-        action[0] = pedal
-        obs, r, terminated, truncated, info = env.step(action)
-        states.append(base.state_values)
-        pedals.append(pedal)
-        ret += discount * r
-        discount *= config.gamma
-        if terminated or truncated:
-            break
-    verdict = success(Trajectory(np.array(states), np.array(pedals), info["outcome"], info["d_final"]))
-    return {
-        "greedy_steps": len(pedals),
-        "greedy_return": ret,
-        "greedy_outcome": info["outcome"],
-        "greedy_stop_distance": float(info["d_final"]),
-        "greedy_success": bool(verdict.success),
-        "greedy_peak_acceleration": verdict.peak_abs_acceleration,
-        "greedy_overspeed": verdict.overspeed,
-        "greedy_road": road,
-    }
 
 
 def _load_checkpoint(path: Path, config: DDPGConfig, reward: Reward) -> dict[str, Any]:

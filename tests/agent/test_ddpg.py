@@ -162,21 +162,54 @@ def test_deterministic(tiny_run, tmp_path):
 
 def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path, monkeypatch):
     _, folder = tiny_run
-    greedy = ddpg._greedy_episode
+    training = ddpg._training_episode
 
-    def killed_in_episode_5(env, layers, config, episode):
-        if episode == 5:
+    def killed_in_episode_6(run, env, layers, config, episode):
+        if episode == 6:
             raise KeyboardInterrupt
-        return greedy(env, layers, config, episode)
+        return training(run, env, layers, config, episode)
 
-    monkeypatch.setattr(ddpg, "_greedy_episode", killed_in_episode_5)
+    monkeypatch.setattr(ddpg, "_training_episode", killed_in_episode_6)
     with pytest.raises(KeyboardInterrupt):
         train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False)
-    assert len(pd.read_csv(tmp_path / "ddpg_log.csv")) == 4  # one row past the checkpoint at 3
-    monkeypatch.setattr(ddpg, "_greedy_episode", greedy)
+    # killed while episode 6 trained ahead of episode 5's greedy run: one row past the checkpoint at 3
+    assert len(pd.read_csv(tmp_path / "ddpg_log.csv")) == 4
+    monkeypatch.setattr(ddpg, "_training_episode", training)
     result = train_ddpg(TINY, PAPER_REWARD, tmp_path, resume=True, progress=False)
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
     assert len(result.log) == TINY.max_episodes
+
+
+def _assert_same_checkpoint(folder, other) -> None:
+    ours, theirs = (torch.load(f / "ddpg.pt", weights_only=False) for f in (folder, other))
+    for name, network in theirs["networks"].items():
+        for key, value in network.items():
+            if isinstance(value, torch.Tensor):
+                assert torch.equal(ours["networks"][name][key], value), (name, key)
+    for key, value in theirs["memory"].items():
+        assert torch.equal(ours["memory"][key], value) if isinstance(value, torch.Tensor) else True
+        assert not isinstance(value, int) or ours["memory"][key] == value
+    assert ours["rngs"] == theirs["rngs"] and ours["noise"] == theirs["noise"]
+    first, second = (DDPGPolicy.load(f / "ddpg_policy.pt") for f in (folder, other))
+    for w, w_other in zip(first.weights + first.biases, second.weights + second.biases, strict=True):
+        assert np.array_equal(w, w_other)
+
+
+def test_greedy_runs_in_the_worker_give_the_in_process_results(tiny_run, tmp_path):
+    _, folder = tiny_run  # greedy runs in the worker process, the default
+    train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=False)
+    pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
+    _assert_same_checkpoint(folder, tmp_path)
+
+
+def test_the_episode_trained_ahead_is_undone_when_training_finishes(tmp_path, monkeypatch):
+    # finished after episode 4 of 6: with the worker, episode 5 trained ahead and must leave no trace
+    monkeypatch.setattr(ddpg, "finished", lambda log, config: len(log) >= 4)
+    for name, worker in (("worker", True), ("here", False)):
+        train_ddpg(TINY, PAPER_REWARD, tmp_path / name, progress=False, greedy_worker=worker)
+    pd.testing.assert_frame_equal(comparable_log(tmp_path / "worker"), comparable_log(tmp_path / "here"))
+    assert len(comparable_log(tmp_path / "here")) == 4
+    _assert_same_checkpoint(tmp_path / "worker", tmp_path / "here")
 
 
 def test_resume_refuses_another_config(tiny_run, tmp_path):

@@ -1,0 +1,150 @@
+"""DDPG's greedy evaluation after each training episode, and a worker process that runs it meanwhile.
+
+After every training episode `agent.ddpg` runs the actor without noise from the departure at
+`initial_speed` (its log's `greedy_*` columns, and what decides when training is solved). A greedy run
+depends only on the actor's weights and on the episode (its seed and road), so it can run in another
+process, on the other core, while the next training episode goes on: `GreedyWorker`. Nothing here
+imports torch, so the worker starts in well under a second.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing
+import signal
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agent.actor import Layers, actor_forward
+from irl.policy_features import single_state_features
+from irl.reward import Reward, WeightedReward
+from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
+from sumo_net.trajectory import Trajectory, success
+
+
+@dataclass(frozen=True)
+class GreedySettings:
+    """What a greedy run needs of `agent.ddpg.DDPGConfig` (its fields of the same names)."""
+
+    seed: int
+    initial_speed: float
+    """m/s."""
+    gamma: float
+    scenario: str | tuple[str, ...] | None
+
+
+def episode_road(seed: int, episode: int, stream: str, roads: int) -> int:
+    """The road (index) of one episode's training (`train`: drawn uniformly from its own stream of
+    `seed` and the episode) or greedy run (`greedy`: the roads in turn, so that a streak of greedy
+    successes spans them). One road: 0, drawing nothing."""
+    if roads == 1:
+        return 0
+    if stream == "greedy":
+        return (episode - 1) % roads
+    return int(np.random.default_rng([seed, episode, 2]).integers(roads))
+
+
+def episode_seed(seed: int, episode: int, stream: str) -> int:
+    """The env's reset seed for one episode's training (`train`) or greedy (`greedy`) run."""
+    sequence = np.random.SeedSequence([seed, episode, 0 if stream == "train" else 1])
+    return int(sequence.generate_state(1)[0])
+
+
+def float64_layers(layers: Layers) -> Layers:
+    """Float64 copies of an actor's layers: numpy upcasts float32 weights in every `actor_forward`
+    (the same numbers), so a run with fixed weights converts them once."""
+    return [(w.astype(np.float64), b.astype(np.float64)) for w, b in layers]
+
+
+def greedy_episode(
+    env: WeightedReward, layers: Layers, settings: GreedySettings, episode: int
+) -> dict[str, Any]:
+    """Run the actor (`layers`, float64) without noise from the departure at `initial_speed` on the
+    episode's greedy road (`episode_road`); its log columns (`agent.ddpg.LOG_COLUMNS`)."""
+    base: StopSignEnv = env.unwrapped
+    road = episode_road(settings.seed, episode, "greedy", len(base.roads))
+    options = {"initial_speed": settings.initial_speed, "start_position": None, "road": road}
+    obs, _ = env.reset(seed=episode_seed(settings.seed, episode, "greedy"), options=options)
+    states, pedals = [base.state_values], []
+    action = np.zeros(1, dtype=np.float32)
+    ret, discount = 0.0, 1.0
+    while True:
+        pedal = actor_forward(layers, single_state_features(obs))
+        action[0] = pedal
+        obs, r, terminated, truncated, info = env.step(action)
+        states.append(base.state_values)
+        pedals.append(pedal)
+        ret += discount * r
+        discount *= settings.gamma
+        if terminated or truncated:
+            break
+    verdict = success(Trajectory(np.array(states), np.array(pedals), info["outcome"], info["d_final"]))
+    return {
+        "greedy_steps": len(pedals),
+        "greedy_return": ret,
+        "greedy_outcome": info["outcome"],
+        "greedy_stop_distance": float(info["d_final"]),
+        "greedy_success": bool(verdict.success),
+        "greedy_peak_acceleration": verdict.peak_abs_acceleration,
+        "greedy_overspeed": verdict.overspeed,
+        "greedy_road": road,
+    }
+
+
+def rewarded_env(settings: GreedySettings, reward: Reward) -> WeightedReward:
+    """The env DDPG trains and evaluates in: its roads, with r = ωᵀϕ(s) at its γ."""
+    return WeightedReward(StopSignEnv(settings.scenario or DEFAULT_SCENARIO), reward, settings.gamma)
+
+
+class GreedyWorker:
+    """One worker process with its own env that runs `greedy_episode`s while the caller goes on.
+
+    `submit` hands it an episode and the actor's weights at the end of that episode's training and
+    returns at once; the future's `result()` is the greedy run's columns, the numbers the caller's own
+    env would give (the run depends on the weights and the episode alone). A worker's exception is
+    raised by `result()`. Use as a context manager, or call `close()`.
+    """
+
+    def __init__(self, settings: GreedySettings, reward: Reward) -> None:
+        self.settings = settings
+        self._executor = ProcessPoolExecutor(
+            1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(settings, reward),
+        )
+
+    def submit(self, episode: int, layers: Layers) -> Future:
+        """Start the greedy run of `episode` with a float64 copy of `layers`."""
+        return self._executor.submit(_greedy_in_worker, float64_layers(layers), episode)
+
+    def close(self) -> None:
+        """Stop the worker (a run in progress finishes first; nothing queued is started)."""
+        self._executor.shutdown(wait=True, cancel_futures=True)
+
+    def __enter__(self) -> GreedyWorker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+_worker: tuple[WeightedReward, GreedySettings] | None = None
+"""The worker process's env and settings (`_init_worker`)."""
+
+
+def _init_worker(settings: GreedySettings, reward: Reward) -> None:
+    """Set up the worker process: its env, closed when it exits. Ctrl-C reaches every process of the
+    terminal's group; the worker ignores it so that the trainer alone stops (and closes it)."""
+    global _worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _worker = (rewarded_env(settings, reward), settings)
+    atexit.register(_worker[0].close)
+
+
+def _greedy_in_worker(layers: Layers, episode: int) -> dict[str, Any]:
+    env, settings = _worker
+    return greedy_episode(env, layers, settings, episode)
