@@ -522,8 +522,8 @@ def _run_episodes(
     try:
         while True:
             actor = copy.deepcopy(run.learner.actor.state_dict())
-            greedy = _greedy_run(worker, env, layers, config, episode)
-            ahead = worker is not None and episode < config.max_episodes
+            greedy, elsewhere = _greedy_run(worker, env, layers, config, episode)
+            ahead = elsewhere and episode < config.max_episodes
             before = copy.deepcopy(run.state_dict()) if ahead else None
             next_row = _training_episode(run, env, layers, config, episode + 1) if ahead else None
             row |= greedy.result()
@@ -546,14 +546,14 @@ def _run_episodes(
 
 def _greedy_run(
     worker: GreedyWorker | None, env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
-) -> Future:
-    """Episode's greedy run with the actor's current weights: started in `worker`, or run here (a
-    future already done)."""
-    if worker is not None:
-        return worker.submit(episode, layers)
+) -> tuple[Future, bool]:
+    """Episode's greedy run with the actor's current weights, and whether it runs elsewhere: started
+    in `worker` once it is ready, else run here (a future already done). The same numbers either way."""
+    if worker is not None and worker.ready:
+        return worker.submit(episode, layers), True
     done: Future = Future()
     done.set_result(greedy_episode(env, float64_layers(layers), config.greedy_settings(), episode))
-    return done
+    return done, False
 
 
 def _log_row(

@@ -102,10 +102,11 @@ def rewarded_env(settings: GreedySettings, reward: Reward) -> WeightedReward:
 class GreedyWorker:
     """One worker process with its own env that runs `greedy_episode`s while the caller goes on.
 
-    `submit` hands it an episode and the actor's weights at the end of that episode's training and
-    returns at once; the future's `result()` is the greedy run's columns, the numbers the caller's own
-    env would give (the run depends on the weights and the episode alone). A worker's exception is
-    raised by `result()`. Use as a context manager, or call `close()`.
+    The worker starts at once; `submit` (once `ready`) hands it an episode and the actor's weights at
+    the end of that episode's training and returns at once; the future's `result()` is the greedy
+    run's columns, the numbers the caller's own env would give (the run depends on the weights and the
+    episode alone). A worker's exception is raised by `result()`. Use as a context manager, or call
+    `close()`.
     """
 
     def __init__(self, settings: GreedySettings, reward: Reward) -> None:
@@ -116,6 +117,13 @@ class GreedyWorker:
             initializer=_init_worker,
             initargs=(settings, reward),
         )
+        self._started = self._executor.submit(_started)
+
+    @property
+    def ready(self) -> bool:
+        """Whether the worker has started (its imports and env take about a second): until then the
+        caller runs its greedy runs itself rather than wait."""
+        return self._started.done()
 
     def submit(self, episode: int, layers: Layers) -> Future:
         """Start the greedy run of `episode` with a float64 copy of `layers`."""
@@ -143,6 +151,10 @@ def _init_worker(settings: GreedySettings, reward: Reward) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _worker = (rewarded_env(settings, reward), settings)
     atexit.register(_worker[0].close)
+
+
+def _started() -> None:
+    """Nothing: the worker's first task, done once its initializer has run (`GreedyWorker.ready`)."""
 
 
 def _greedy_in_worker(layers: Layers, episode: int) -> dict[str, Any]:

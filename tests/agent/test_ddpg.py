@@ -31,6 +31,7 @@ from agent.ddpg import (
     train_ddpg,
     training_start,
 )
+from agent.greedy import GreedyWorker
 from irl.policy_features import features_from_observations
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
@@ -50,7 +51,16 @@ def comparable_log(folder) -> pd.DataFrame:
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
+def worker_from_the_first_episode():
+    """The greedy worker takes every greedy run, from the first (training waits for it to start),
+    so that these short runs go through the worker and the episodes trained ahead."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(GreedyWorker, "ready", property(lambda worker: worker._started.result() is None))
+        yield
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, worker_from_the_first_episode):
     folder = tmp_path_factory.mktemp("ddpg") / "tiny"
     return train_ddpg(TINY, PAPER_REWARD, folder, progress=False), folder
 
@@ -161,6 +171,7 @@ def test_deterministic(tiny_run, tmp_path):
 
 
 def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path, monkeypatch):
+    # `tiny_run`'s module-wide `worker_from_the_first_episode` applies to the runs below too
     _, folder = tiny_run
     training = ddpg._training_episode
 
@@ -202,7 +213,9 @@ def test_greedy_runs_in_the_worker_give_the_in_process_results(tiny_run, tmp_pat
     _assert_same_checkpoint(folder, tmp_path)
 
 
-def test_the_episode_trained_ahead_is_undone_when_training_finishes(tmp_path, monkeypatch):
+def test_the_episode_trained_ahead_is_undone_when_training_finishes(
+    tmp_path, monkeypatch, worker_from_the_first_episode
+):
     # finished after episode 4 of 6: with the worker, episode 5 trained ahead and must leave no trace
     monkeypatch.setattr(ddpg, "finished", lambda log, config: len(log) >= 4)
     for name, worker in (("worker", True), ("here", False)):
