@@ -219,6 +219,8 @@ class ReplayMemory:
         self.discount = np.zeros((capacity, 1), dtype=np.float32)
         self.size = 0
         self.index = 0
+        self._batch: list[tuple[np.ndarray, torch.Tensor]] | None = None
+        """`sample`'s buffers: (N, width) arrays and the tensors that share their memory."""
 
     def add(
         self, obs: list[float], action: float, reward: float, next_obs: list[float], discount: float
@@ -233,9 +235,19 @@ class ReplayMemory:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, rng: np.random.Generator, batch_size: int) -> list[torch.Tensor]:
-        """A uniform minibatch (with replacement): tensors (N, 9), (N, 1), (N, 1), (N, 9), (N, 1)."""
+        """A uniform minibatch (with replacement): tensors (N, 9), (N, 1), (N, 1), (N, 9), (N, 1).
+
+        They are buffers this memory reuses, overwritten by the next `sample` (an update per env step
+        allocates nothing for its minibatch)."""
         index = rng.integers(0, self.size, batch_size)
-        return [torch.from_numpy(getattr(self, name)[index]) for name in self.COLUMNS]
+        if self._batch is None or len(self._batch[0][0]) != batch_size:
+            arrays = [
+                np.empty((batch_size, getattr(self, n).shape[1]), np.float32) for n in self.COLUMNS
+            ]
+            self._batch = [(array, torch.from_numpy(array)) for array in arrays]
+        for name, (array, _) in zip(self.COLUMNS, self._batch, strict=True):
+            np.take(getattr(self, name), index, axis=0, out=array)
+        return [tensor for _, tensor in self._batch]
 
     def state_dict(self) -> dict[str, Any]:
         state: dict[str, Any] = {

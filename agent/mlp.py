@@ -52,8 +52,9 @@ def forward(layers: list[Layer], x: torch.Tensor) -> list[torch.Tensor]:
     last = len(layers) - 1
     for k, (_, w_t, b) in enumerate(layers):
         x = torch.addmm(b, x, w_t)
-        activations.append(x if k == last else torch.relu(x))
-        x = activations[-1]
+        if k != last:
+            x = x.relu_()  # in place: backward needs only the output
+        activations.append(x)
     return activations
 
 
