@@ -433,6 +433,13 @@ class TrainingState:
             "best_actor": self.best_actor,
         }
 
+    def snapshot(self) -> dict[str, Any]:
+        """`state_dict()` with copies of the networks' tensors, so that it keeps this moment's state
+        while training goes on (the memory, generator and noise states are copies already; the log and
+        best actor are the live ones)."""
+        state = self.state_dict()
+        return state | {"networks": copy.deepcopy(state["networks"])}
+
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.learner.load_state_dict(state["networks"])
         self.memory.load_state_dict(state["memory"])
@@ -536,7 +543,7 @@ def _run_episodes(
             actor = copy.deepcopy(run.learner.actor.state_dict())
             greedy, elsewhere = _greedy_run(worker, env, layers, config, episode)
             ahead = elsewhere and episode < config.max_episodes
-            before = copy.deepcopy(run.state_dict()) if ahead else None
+            before = run.snapshot() if ahead else None
             next_row = _training_episode(run, env, layers, config, episode + 1) if ahead else None
             row |= greedy.result()
             row["seconds"], clock = time.perf_counter() - clock, time.perf_counter()
