@@ -301,6 +301,10 @@ class NStepWriter:
         self.memory.add(obs, action, ret, next_obs, discount)
 
 
+MEAN = 1
+"""ATen's code of the "mean" reduction (`torch.nn._reduction.get_enum("mean")`)."""
+
+
 class Learner:
     """Actor, critic, their targets and Adam optimisers; `update` is one step of eqs. 7–8 and τ.
 
@@ -344,14 +348,14 @@ class Learner:
         target = reward + discount * next_q
         activations = forward(critic, torch.cat([obs, action], dim=1))
         q = activations[-1]
-        critic_loss = nn.functional.mse_loss(q, target)
-        grad_q = torch.ops.aten.mse_loss_backward(self._one, q, target, 1)  # 1: reduction "mean"
+        critic_loss = torch.ops.aten.mse_loss.default(q, target, MEAN)  # `F.mse_loss`'s kernel
+        grad_q = torch.ops.aten.mse_loss_backward.default(self._one, q, target, MEAN)
         self.critic_adam.step(backward(critic, activations, grad_q)[0])
         actor_activations = forward(actor, obs)
         pedal = torch.tanh(actor_activations[-1])
         activations = forward(critic, torch.cat([obs, pedal], dim=1))
         _, grad_in = backward(critic, activations, self._actor_loss_grad, params=False, input_grad=True)
-        grad_pedal = torch.ops.aten.tanh_backward(grad_in[:, N_FEATURES:], pedal)
+        grad_pedal = torch.ops.aten.tanh_backward.default(grad_in[:, N_FEATURES:], pedal)
         self.actor_adam.step(backward(actor, actor_activations, grad_pedal)[0])
         torch._foreach_lerp_(self._targets, self._online, self.tau)
         return critic_loss.item()

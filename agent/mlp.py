@@ -76,7 +76,7 @@ def backward(
             return grads[::-1], None
         grad = grad.mm(w)
         if k > 0:
-            grad = torch.ops.aten.threshold_backward(grad, activations[k], 0)
+            grad = torch.ops.aten.threshold_backward.default(grad, activations[k], 0)
     return grads[::-1], grad
 
 
