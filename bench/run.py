@@ -4,7 +4,8 @@ First `make train`'s pipeline runs into a temporary run folder (its stage times 
 its policies and reward then serve the rest: the env with a constant pedal and with the trained DDPG
 acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, the evaluation
 batch on a local Ray against the local pool (when Ray is installed; `bench/ray_backend.py`), GIRL and
-the MLE fit, a road family built with netconvert and from its cache (`bench/road_family.py`), REINFORCE
+the MLE fit, a road family built with netconvert and from its cache (`bench/road_family.py`), DDPG's
+update and training env steps/s with its greedy worker and without (`bench/ddpg_speed.py`), REINFORCE
 against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
 when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
 bench/results.md (the tables the README's performance section shows). About 10 minutes on 2 cores.
@@ -55,6 +56,7 @@ def scaling_rows(
 
 def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
     """(measure, value, target) rows of the speed table."""
+    from bench.ddpg_speed import rows as ddpg_speed_rows
     from bench.ray_backend import rows as ray_rows
     from bench.road_family import rows as road_family_rows
 
@@ -96,6 +98,20 @@ def speed_rows(results: dict[str, Any]) -> list[tuple[str, str, str]]:
             "< 10",
         ),
         *road_family_rows(results["road_family"]),
+        *ddpg_speed_rows(results["ddpg_speed"]),
+        *sb3_rows(results.get("sb3")),
+    ]
+
+
+def sb3_rows(sb3: dict[str, Any] | None) -> list[tuple[str, str, str]]:
+    """Our DDPG's training env steps/s and SB3's under the same settings (`bench/sb3_compare.py`'s
+    medians), if that comparison ran."""
+    if sb3 is None:
+        return []
+    ours, theirs = sb3["summary"]["ours"]["steps_per_s"], sb3["summary"]["sb3"]["steps_per_s"]
+    return [
+        ("DDPG env steps/s while training, ours (paper's reward, median)", f"{ours:,.0f}", "≥ 2,500"),
+        ("… Stable-Baselines3's DDPG, the same settings", f"{theirs:,.0f}", ""),
     ]
 
 
@@ -168,6 +184,7 @@ def main() -> None:
     args = parser.parse_args()
     from agent.actor import DDPGPolicy
     from apprentice.pipeline import DDPG_POLICY
+    from bench.ddpg_speed import measure as ddpg_speed
     from bench.pipeline_cost import convergence, evaluation_seconds, girl_timing, make_train
     from bench.ray_backend import ray_against_local
     from bench.road_family import family_build_seconds
@@ -220,6 +237,7 @@ def main() -> None:
         results["ray_backend"] = ray_against_local(trained, Path(tmp) / "ray")
         results["girl"] = girl_timing(DemoSet.load(trained / "demos.csv"))
         results["road_family"] = family_build_seconds()
+        results["ddpg_speed"] = ddpg_speed(rounds=1)
         results["convergence"] = [
             convergence(trained, seed, Path(tmp) / f"seed{seed}") for seed in args.seeds
         ]
