@@ -43,6 +43,7 @@ from __future__ import annotations
 import copy
 import csv
 import math
+import multiprocessing
 import time
 from concurrent.futures import Future
 from dataclasses import asdict, dataclass, fields
@@ -487,8 +488,8 @@ def train_ddpg(
     it goes), `ddpg.pt` (checkpoint every `checkpoint_every` episodes and at the end), `ddpg_policy.pt`.
     `resume`: continue from `ddpg.pt` if it exists (log rows after it are dropped and rerun); the run
     reaches the same result as one never interrupted. `greedy_worker`: run the greedy evaluations in
-    a worker process on the other core while training goes on (`_run_episodes`; the same results as
-    False, which runs them in this process).
+    a worker process on the other core while training goes on (`_run_episodes`; not from a daemonic
+    process); the same results as False, which runs them in this process.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -500,7 +501,8 @@ def train_ddpg(
     _write_log(out / "ddpg_log.csv", run.log)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
-    worker = GreedyWorker(config.greedy_settings(), reward) if greedy_worker else None
+    in_daemon = multiprocessing.current_process().daemon  # which may not start processes
+    worker = GreedyWorker(config.greedy_settings(), reward) if greedy_worker and not in_daemon else None
     env = rewarded_env(config.greedy_settings(), reward)
     try:
         _run_episodes(run, env, config, out, record, progress, worker)

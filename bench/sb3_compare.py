@@ -16,9 +16,9 @@ What SB3 needs help with, each a few lines below:
   after ~100 steps instead of ~400, which is a different exploration, not a different implementation.
 
 After every episode each greedy policy is evaluated from 60 km/h (SB3's in a rollout worker with its own
-SUMO, ours in its greedy worker, `agent.greedy`, while the next episode trains). Per run: wall time, training env steps per second, and the episode from which
-the greedy policy succeeds 20 evaluations in a row. Needs the `bench` extra: `pip install -e
-'.[bench]'`.
+SUMO, ours in its greedy worker, `agent.greedy`, while the next episode trains). Per run: wall time,
+training env steps per second, and the episode from which the greedy policy succeeds 20 evaluations in
+a row. Needs the `bench` extra: `pip install -e '.[bench]'`.
 
     python bench/sb3_compare.py [--seeds 0 1 2] [--episodes N]      # writes bench/sb3_compare.{md,json}
 """
