@@ -34,8 +34,9 @@ config give one log, also across `resume` (the checkpoint holds networks, optimi
 generator states), and with the greedy runs in a worker process or here (`train_ddpg`).
 
 Speed (one update per env step is most of the cost): the update runs on `agent.mlp`'s hand-written
-passes and fused Adam step, bit for bit autograd's; each greedy run goes on in a worker process
-(`agent.greedy`) while the next training episode trains. `bench/ddpg_speed.py` measures both.
+passes and fused Adam step, bit for bit autograd's; with `train_ddpg(greedy_worker=True)` each greedy
+run goes on in a worker process (`agent.greedy`) while the next training episode trains.
+`bench/ddpg_speed.py` measures both.
 """
 
 from __future__ import annotations
@@ -480,7 +481,7 @@ def train_ddpg(
     out_dir: str | Path,
     resume: bool = False,
     progress: bool = True,
-    greedy_worker: bool = True,
+    greedy_worker: bool = False,
 ) -> DDPGResult:
     """Train DDPG on `reward` in one env of this process; write config, log, checkpoints and the policy.
 
@@ -489,7 +490,8 @@ def train_ddpg(
     `resume`: continue from `ddpg.pt` if it exists (log rows after it are dropped and rerun); the run
     reaches the same result as one never interrupted. `greedy_worker`: run the greedy evaluations in
     a worker process on the other core while training goes on (`_run_episodes`; not from a daemonic
-    process); the same results as False, which runs them in this process.
+    process), the same results as in this process; off by default, as on a shared 2-core machine it
+    measured slower (`bench/ddpg_speed.md`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,8 @@ runs with the greedy runs in a worker process against in this process.
   (tests/agent/test_mlp.py).
 - Training: `train_ddpg` with the default `DDPGConfig` on the paper's fixed reward (as
   `bench/sb3_compare.py`'s "ours"), training env steps per wall second (greedy steps not counted, as
-  in that comparison); the two settings interleaved, and their logs must be the same.
+  in that comparison), with the greedy runs in this process (the default) and in the worker process
+  (`greedy_worker=True`); the two interleaved, and their logs must be the same.
 
     python bench/ddpg_speed.py [--episodes N] [--rounds 2]     # writes bench/ddpg_speed.{md,json}
 """
@@ -123,7 +124,7 @@ def training_run(greedy_worker: bool, episodes: int | None, folder: Path) -> dic
 def training_speed(rounds: int, episodes: int | None) -> dict[str, Any]:
     """Training runs with the greedy runs in the worker and in this process, interleaved; the median
     rate of each, and whether every run's log is the same."""
-    runs: dict[str, list[dict[str, Any]]] = {"worker": [], "in_process": []}
+    runs: dict[str, list[dict[str, Any]]] = {"in_process": [], "worker": []}
     logs = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(rounds):
@@ -154,8 +155,8 @@ def rows(measured: dict[str, Any]) -> list[tuple[str, str, str]]:
     by_hand = f"{update['autograd']:.0f} → {update['by_hand']:.0f}"
     return [
         ("DDPG update (µs), autograd → by hand", by_hand, ""),
-        ("DDPG env steps/s while training", f"{training['worker']:,.0f}", "≥ 2,500"),
-        ("… its greedy runs in the training process", f"{training['in_process']:,.0f}", ""),
+        ("DDPG env steps/s while training", f"{training['in_process']:,.0f}", "≥ 2,500"),
+        ("… its greedy runs in a worker process", f"{training['worker']:,.0f}", ""),
         ("… both logs the same", str(measured["training"]["same_logs"]), "True"),
     ]  # fmt: skip
 

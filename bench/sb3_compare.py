@@ -16,9 +16,9 @@ What SB3 needs help with, each a few lines below:
   after ~100 steps instead of ~400, which is a different exploration, not a different implementation.
 
 After every episode each greedy policy is evaluated from 60 km/h (SB3's in a rollout worker with its own
-SUMO, ours in its greedy worker, `agent.greedy`, while the next episode trains). Per run: wall time,
-training env steps per second, and the episode from which the greedy policy succeeds 20 evaluations in
-a row. Needs the `bench` extra: `pip install -e '.[bench]'`.
+SUMO, ours in-process). Per run: wall time, training env steps per second, and the episode from which
+the greedy policy succeeds 20 evaluations in a row. Needs the `bench` extra: `pip install -e
+'.[bench]'`.
 
     python bench/sb3_compare.py [--seeds 0 1 2] [--episodes N]      # writes bench/sb3_compare.{md,json}
 """
@@ -160,7 +160,7 @@ def _small_last_layers(model: Any) -> None:
 
 
 def run_ours(config: DDPGConfig) -> dict[str, Any]:
-    """Train our DDPG with `config` (its greedy evaluations in its worker process, in the wall time)."""
+    """Train our DDPG with `config` (its greedy evaluations run in-process, in the wall time)."""
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         result = train_ddpg(config, REWARD, folder, progress=False)

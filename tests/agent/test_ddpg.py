@@ -50,17 +50,15 @@ def comparable_log(folder) -> pd.DataFrame:
     return pd.read_csv(folder / "ddpg_log.csv").drop(columns=list(WALL_TIME_COLUMNS))
 
 
-@pytest.fixture(scope="module")
-def worker_from_the_first_episode():
-    """The greedy worker takes every greedy run, from the first (training waits for it to start),
-    so that these short runs go through the worker and the episodes trained ahead."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(GreedyWorker, "ready", property(lambda worker: worker._started.result() is None))
-        yield
+@pytest.fixture
+def worker_from_the_first_episode(monkeypatch):
+    """With `greedy_worker`, the worker takes every greedy run, from the first (training waits for it
+    to start), so that these short runs go through the worker and the episodes trained ahead."""
+    monkeypatch.setattr(GreedyWorker, "ready", property(lambda worker: worker._started.result() is None))
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory, worker_from_the_first_episode):
+def tiny_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("ddpg") / "tiny"
     return train_ddpg(TINY, PAPER_REWARD, folder, progress=False), folder
 
@@ -170,23 +168,27 @@ def test_deterministic(tiny_run, tmp_path):
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
 
 
-def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path, monkeypatch):
-    # `tiny_run`'s module-wide `worker_from_the_first_episode` applies to the runs below too
+@pytest.mark.parametrize(("greedy_worker", "killed_in"), [(False, 5), (True, 6)])
+def test_resume_after_kill_matches_uninterrupted(
+    tiny_run, tmp_path, monkeypatch, greedy_worker, killed_in, worker_from_the_first_episode
+):
+    # with the worker, episode 6 trains ahead of episode 5's greedy run, whose row is not written yet
     _, folder = tiny_run
     training = ddpg._training_episode
 
-    def killed_in_episode_6(run, env, layers, config, episode):
-        if episode == 6:
+    def killed(run, env, layers, config, episode):
+        if episode == killed_in:
             raise KeyboardInterrupt
         return training(run, env, layers, config, episode)
 
-    monkeypatch.setattr(ddpg, "_training_episode", killed_in_episode_6)
+    monkeypatch.setattr(ddpg, "_training_episode", killed)
     with pytest.raises(KeyboardInterrupt):
-        train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False)
-    # killed while episode 6 trained ahead of episode 5's greedy run: one row past the checkpoint at 3
-    assert len(pd.read_csv(tmp_path / "ddpg_log.csv")) == 4
+        train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=greedy_worker)
+    assert len(pd.read_csv(tmp_path / "ddpg_log.csv")) == 4  # one row past the checkpoint at 3
     monkeypatch.setattr(ddpg, "_training_episode", training)
-    result = train_ddpg(TINY, PAPER_REWARD, tmp_path, resume=True, progress=False)
+    result = train_ddpg(
+        TINY, PAPER_REWARD, tmp_path, resume=True, progress=False, greedy_worker=greedy_worker
+    )
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
     assert len(result.log) == TINY.max_episodes
 
@@ -206,9 +208,11 @@ def _assert_same_checkpoint(folder, other) -> None:
         assert np.array_equal(w, w_other)
 
 
-def test_greedy_runs_in_the_worker_give_the_in_process_results(tiny_run, tmp_path):
-    _, folder = tiny_run  # greedy runs in the worker process, the default
-    train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=False)
+def test_greedy_runs_in_the_worker_give_the_in_process_results(
+    tiny_run, tmp_path, worker_from_the_first_episode
+):
+    _, folder = tiny_run  # greedy runs in this process, the default
+    train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=True)
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
     _assert_same_checkpoint(folder, tmp_path)
 
