@@ -31,12 +31,10 @@ Hyperparameters: Table I's γ and learning rates; the rest is ours and documente
 `DDPGConfig`. Determinism: training in one env of this process, every episode reset with a seed
 derived from the config's, numpy generators spawned from it, torch on one thread, so a seed and a
 config give one log, also across `resume` (the checkpoint holds networks, optimisers, memory and
-generator states), and with the greedy runs in a worker process or here (`train_ddpg`).
+generator states).
 
 Speed (one update per env step is most of the cost): the update runs on `agent.mlp`'s hand-written
-passes and fused Adam step, bit for bit autograd's; with `train_ddpg(greedy_worker=True)` each greedy
-run goes on in a worker process (`agent.greedy`) while the next training episode trains.
-`bench/ddpg_speed.py` measures both.
+passes and fused Adam step, bit for bit autograd's (`bench/ddpg_speed.py` measures it).
 """
 
 from __future__ import annotations
@@ -44,9 +42,7 @@ from __future__ import annotations
 import copy
 import csv
 import math
-import multiprocessing
 import time
-from concurrent.futures import Future
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import IO, Any
@@ -59,7 +55,6 @@ from torch import nn
 from agent.actor import N_FEATURES, DDPGPolicy, Layers, actor_forward
 from agent.greedy import (
     GreedySettings,
-    GreedyWorker,
     episode_road,
     episode_seed,
     float64_layers,
@@ -182,7 +177,7 @@ class DDPGConfig:
             raise InputError("DDPG random_starts must be in [0, 1] and start_margin above 2 m")
 
     def greedy_settings(self) -> GreedySettings:
-        """What the greedy evaluations need (`agent.greedy`; the worker process imports no torch)."""
+        """What the greedy evaluations need (`agent.greedy`)."""
         return GreedySettings(self.seed, self.initial_speed, self.gamma, self.scenario)
 
     def as_dict(self) -> dict[str, Any]:
@@ -397,7 +392,7 @@ total training steps so far, its return Σγ^k r_k (tail included), the mean cri
 for the greedy evaluation from `initial_speed` that follows it, with `sumo_net.success`'s verdict, its
 peak |a| (m/s²) and overspeed share; the roads (indices into the config's roads, 0 for one road) of the
 training and of the greedy episode; and the wall time (s) since the previous row (their sum is the
-run's; with the greedy worker an episode trains while the previous one's greedy run goes on)."""
+run's)."""
 
 WALL_TIME_COLUMNS = ("seconds",)
 """Log columns that differ between identical runs."""
@@ -423,11 +418,11 @@ class TrainingState:
         self.best_actor: dict[str, torch.Tensor] | None = None
         """The actor's weights after the episode whose greedy success had the best return so far."""
 
-    def keep_if_best(self, row: dict[str, Any], actor: dict[str, torch.Tensor]) -> None:
-        """Keep `actor` (the weights the greedy run of `row` used) if it succeeded with the best
-        return yet."""
+    def keep_if_best(self, row: dict[str, Any]) -> None:
+        """Keep the actor's weights (those the greedy run of `row`, the last logged, used) if it
+        succeeded with the best return yet."""
         if row["greedy_success"] and row["episode"] == best_episode(self.log):
-            self.best_actor = actor
+            self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -438,13 +433,6 @@ class TrainingState:
             "log": self.log,
             "best_actor": self.best_actor,
         }
-
-    def snapshot(self) -> dict[str, Any]:
-        """`state_dict()` with copies of the networks' tensors, so that it keeps this moment's state
-        while training goes on (the memory, generator and noise states are copies already; the log and
-        best actor are the live ones)."""
-        state = self.state_dict()
-        return state | {"networks": copy.deepcopy(state["networks"])}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.learner.load_state_dict(state["networks"])
@@ -481,17 +469,13 @@ def train_ddpg(
     out_dir: str | Path,
     resume: bool = False,
     progress: bool = True,
-    greedy_worker: bool = False,
 ) -> DDPGResult:
     """Train DDPG on `reward` in one env of this process; write config, log, checkpoints and the policy.
 
     Files in `out_dir`: `config.json` (the config and the reward), `ddpg_log.csv` (a row per episode, as
     it goes), `ddpg.pt` (checkpoint every `checkpoint_every` episodes and at the end), `ddpg_policy.pt`.
     `resume`: continue from `ddpg.pt` if it exists (log rows after it are dropped and rerun); the run
-    reaches the same result as one never interrupted. `greedy_worker`: run the greedy evaluations in
-    a worker process on the other core while training goes on (`_run_episodes`; not from a daemonic
-    process), the same results as in this process; off by default, as on a shared 2-core machine it
-    measured slower (`bench/ddpg_speed.md`).
+    reaches the same result as one never interrupted.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -503,15 +487,11 @@ def train_ddpg(
     _write_log(out / "ddpg_log.csv", run.log)
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
-    in_daemon = multiprocessing.current_process().daemon  # which may not start processes
-    worker = GreedyWorker(config.greedy_settings(), reward) if greedy_worker and not in_daemon else None
     env = rewarded_env(config.greedy_settings(), reward)
     try:
-        _run_episodes(run, env, config, out, record, progress, worker)
+        _run_episodes(run, env, config, out, record, progress)
     finally:
         env.close()
-        if worker is not None:
-            worker.close()
         torch.set_num_threads(threads)
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
     solved = solved_episode(table["greedy_success"].tolist(), config.success_streak)
@@ -531,79 +511,38 @@ def _run_episodes(
     out: Path,
     record: dict[str, Any],
     progress: bool,
-    worker: GreedyWorker | None,
 ) -> None:
-    """Training episodes, each followed by a greedy one, until `finished`; a log row per episode.
-
-    With a `worker`, episode k's greedy run goes on there while episode k + 1 trains ahead, on the
-    state k left; should row k finish training (`finished`), the state saved before k + 1 is restored,
-    so that log, checkpoints and weights are those of the one-after-the-other loop.
-    """
-    if finished(run.log, config):
-        return
+    """Training episodes, each followed by a greedy one, until `finished`; a log row per episode."""
     layers = linear_layers(run.learner.actor)
     bar = progress_bar(config.max_episodes, "DDPG", "ep", disable=not progress, initial=len(run.log))
     streak, clock = _streak([row["greedy_success"] for row in run.log]), time.perf_counter()
-    episode = len(run.log) + 1
-    row = _training_episode(run, env, layers, config, episode)
     try:
-        while True:
-            actor = copy.deepcopy(run.learner.actor.state_dict())
-            greedy, elsewhere = _greedy_run(worker, env, layers, config, episode)
-            ahead = elsewhere and episode < config.max_episodes
-            before = run.snapshot() if ahead else None
-            next_row = _training_episode(run, env, layers, config, episode + 1) if ahead else None
-            row |= greedy.result()
+        while not finished(run.log, config):
+            episode = len(run.log) + 1
+            row = _training_episode(run, env, layers, config, episode)
+            row |= greedy_episode(env, float64_layers(layers), config.greedy_settings(), episode)
             row["seconds"], clock = time.perf_counter() - clock, time.perf_counter()
-            _log_row(run, row, actor, before, out, record, config)
+            _log_row(run, row, out, record, config)
             streak = streak + 1 if row["greedy_success"] else 0
             bar.update(1)
             bar.set_postfix(greedy=row["greedy_outcome"], d=f"{row['greedy_stop_distance']:.1f}",
                             streak=streak, noise=f"{run.noise.std:.2g}")  # fmt: skip
-            if finished(run.log, config):
-                if before is not None:  # undo the episode trained ahead
-                    run.load_state_dict({**before, "log": run.log, "best_actor": run.best_actor})
-                break
-            episode += 1
-            row = next_row or _training_episode(run, env, layers, config, episode)
         _save_checkpoint(out / "ddpg.pt", record, run.state_dict())
     finally:
         bar.close()
 
 
-def _greedy_run(
-    worker: GreedyWorker | None, env: WeightedReward, layers: Layers, config: DDPGConfig, episode: int
-) -> tuple[Future, bool]:
-    """Episode's greedy run with the actor's current weights, and whether it runs elsewhere: started
-    in `worker` once it is ready, else run here (a future already done). The same numbers either way."""
-    if worker is not None and worker.ready:
-        return worker.submit(episode, layers), True
-    done: Future = Future()
-    done.set_result(greedy_episode(env, float64_layers(layers), config.greedy_settings(), episode))
-    return done, False
-
-
 def _log_row(
-    run: TrainingState,
-    row: dict[str, Any],
-    actor: dict[str, torch.Tensor],
-    before: dict[str, Any] | None,
-    out: Path,
-    record: dict[str, Any],
-    config: DDPGConfig,
+    run: TrainingState, row: dict[str, Any], out: Path, record: dict[str, Any], config: DDPGConfig
 ) -> None:
-    """Append a finished row (with the training steps so far) to the log and `ddpg_log.csv`, keep its
-    `actor` if best, and checkpoint every `checkpoint_every` episodes: the state at the row's
-    episode's end (`before` the episode trained ahead, if any) with the log so far."""
+    """Append a finished row (with the training steps so far) to the log and `ddpg_log.csv`, keep the
+    actor if its greedy run is the best, and checkpoint every `checkpoint_every` episodes."""
     row["env_steps"] = (run.log[-1]["env_steps"] if run.log else 0) + row["steps"]
     run.log.append(row)
-    run.keep_if_best(row, actor)
+    run.keep_if_best(row)
     _append_log(out / "ddpg_log.csv", row)
     if row["episode"] % config.checkpoint_every == 0:
-        state = before or run.state_dict()
-        _save_checkpoint(
-            out / "ddpg.pt", record, {**state, "log": run.log, "best_actor": run.best_actor}
-        )
+        _save_checkpoint(out / "ddpg.pt", record, run.state_dict())
 
 
 def _training_episode(

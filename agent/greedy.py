@@ -1,18 +1,12 @@
-"""DDPG's greedy evaluation after each training episode, and a worker process that runs it meanwhile.
+"""DDPG's greedy evaluation after each training episode.
 
 After every training episode `agent.ddpg` runs the actor without noise from the departure at
 `initial_speed` (its log's `greedy_*` columns, and what decides when training is solved). A greedy run
-depends only on the actor's weights and on the episode (its seed and road), so it can run in another
-process, on the other core, while the next training episode goes on: `GreedyWorker`. Nothing here
-imports torch, so the worker starts in well under a second.
+depends only on the actor's weights and on the episode (its seed and road).
 """
 
 from __future__ import annotations
 
-import atexit
-import multiprocessing
-import signal
-from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -97,66 +91,3 @@ def greedy_episode(
 def rewarded_env(settings: GreedySettings, reward: Reward) -> WeightedReward:
     """The env DDPG trains and evaluates in: its roads, with r = ωᵀϕ(s) at its γ."""
     return WeightedReward(StopSignEnv(settings.scenario or DEFAULT_SCENARIO), reward, settings.gamma)
-
-
-class GreedyWorker:
-    """One worker process with its own env that runs `greedy_episode`s while the caller goes on.
-
-    The worker starts at once; `submit` (once `ready`) hands it an episode and the actor's weights at
-    the end of that episode's training and returns at once; the future's `result()` is the greedy
-    run's columns, the numbers the caller's own env would give (the run depends on the weights and the
-    episode alone). A worker's exception is raised by `result()`. Use as a context manager, or call
-    `close()`.
-    """
-
-    def __init__(self, settings: GreedySettings, reward: Reward) -> None:
-        self.settings = settings
-        self._executor = ProcessPoolExecutor(
-            1,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(settings, reward),
-        )
-        self._started = self._executor.submit(_started)
-
-    @property
-    def ready(self) -> bool:
-        """Whether the worker has started (its imports and env take about a second): until then the
-        caller runs its greedy runs itself rather than wait."""
-        return self._started.done()
-
-    def submit(self, episode: int, layers: Layers) -> Future:
-        """Start the greedy run of `episode` with a float64 copy of `layers`."""
-        return self._executor.submit(_greedy_in_worker, float64_layers(layers), episode)
-
-    def close(self) -> None:
-        """Stop the worker (a run in progress finishes first; nothing queued is started)."""
-        self._executor.shutdown(wait=True, cancel_futures=True)
-
-    def __enter__(self) -> GreedyWorker:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-_worker: tuple[WeightedReward, GreedySettings] | None = None
-"""The worker process's env and settings (`_init_worker`)."""
-
-
-def _init_worker(settings: GreedySettings, reward: Reward) -> None:
-    """Set up the worker process: its env, closed when it exits. Ctrl-C reaches every process of the
-    terminal's group; the worker ignores it so that the trainer alone stops (and closes it)."""
-    global _worker
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _worker = (rewarded_env(settings, reward), settings)
-    atexit.register(_worker[0].close)
-
-
-def _started() -> None:
-    """Nothing: the worker's first task, done once its initializer has run (`GreedyWorker.ready`)."""
-
-
-def _greedy_in_worker(layers: Layers, episode: int) -> dict[str, Any]:
-    env, settings = _worker
-    return greedy_episode(env, layers, settings, episode)

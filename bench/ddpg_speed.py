@@ -1,5 +1,5 @@
 """DDPG's cost per env step: the update by autograd against `agent.mlp`'s by hand, and whole training
-runs with the greedy runs in a worker process against in this process.
+runs.
 
 - Update: µs per update (minibatch drawn included) on a full replay memory of random transitions, the
   default 64-64 networks on one torch thread, best of 10 blocks; the two learners interleaved. The
@@ -7,8 +7,7 @@ runs with the greedy runs in a worker process against in this process.
   (tests/agent/test_mlp.py).
 - Training: `train_ddpg` with the default `DDPGConfig` on the paper's fixed reward (as
   `bench/sb3_compare.py`'s "ours"), training env steps per wall second (greedy steps not counted, as
-  in that comparison), with the greedy runs in this process (the default) and in the worker process
-  (`greedy_worker=True`); the two interleaved, and their logs must be the same.
+  in that comparison); every run's log must be the same.
 
     python bench/ddpg_speed.py [--episodes N] [--rounds 2]     # writes bench/ddpg_speed.{md,json}
 """
@@ -111,32 +110,28 @@ def update_microseconds(rounds: int = 3, updates: int = 2000) -> dict[str, float
     return best
 
 
-def training_run(greedy_worker: bool, episodes: int | None, folder: Path) -> dict[str, Any]:
+def training_run(episodes: int | None, folder: Path) -> dict[str, Any]:
     """One default training run: wall s, training env steps, their rate; its log is kept in `folder`."""
     config = DDPGConfig() if episodes is None else replace(DDPGConfig(), max_episodes=episodes)
     start = time.perf_counter()
-    result = train_ddpg(config, REWARD, folder, progress=False, greedy_worker=greedy_worker)
+    result = train_ddpg(config, REWARD, folder, progress=False)
     seconds = time.perf_counter() - start
     steps = int(result.log["steps"].sum())
     return {"seconds": seconds, "env_steps": steps, "steps_per_s": steps / seconds}
 
 
 def training_speed(rounds: int, episodes: int | None) -> dict[str, Any]:
-    """Training runs with the greedy runs in the worker and in this process, interleaved; the median
-    rate of each, and whether every run's log is the same."""
-    runs: dict[str, list[dict[str, Any]]] = {"in_process": [], "worker": []}
-    logs = []
+    """`rounds` training runs; the median rate, and whether every run's log is the same."""
+    runs, logs = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(rounds):
-            for name in runs:
-                folder = Path(tmp) / f"{name}{k}"
-                runs[name].append(training_run(name == "worker", episodes, folder))
-                log = pd.read_csv(folder / "ddpg_log.csv").drop(columns=list(WALL_TIME_COLUMNS))
-                logs.append(log)
-                print(f"  {name}: {runs[name][-1]}", flush=True)
+            folder = Path(tmp) / str(k)
+            runs.append(training_run(episodes, folder))
+            logs.append(pd.read_csv(folder / "ddpg_log.csv").drop(columns=list(WALL_TIME_COLUMNS)))
+            print(f"  run {k}: {runs[-1]}", flush=True)
     same = all(log.equals(logs[0]) for log in logs)
-    medians = {name: float(np.median([r["steps_per_s"] for r in rs])) for name, rs in runs.items()}
-    return {"runs": runs, "steps_per_s": medians, "same_logs": same}
+    return {"runs": runs, "steps_per_s": float(np.median([r["steps_per_s"] for r in runs])),
+            "same_logs": same}  # fmt: skip
 
 
 def measure(rounds: int = 2, episodes: int | None = None) -> dict[str, Any]:
@@ -155,9 +150,8 @@ def rows(measured: dict[str, Any]) -> list[tuple[str, str, str]]:
     by_hand = f"{update['autograd']:.0f} → {update['by_hand']:.0f}"
     return [
         ("DDPG update (µs), autograd → by hand", by_hand, ""),
-        ("DDPG env steps/s while training", f"{training['in_process']:,.0f}", "≥ 2,500"),
-        ("… its greedy runs in a worker process", f"{training['worker']:,.0f}", ""),
-        ("… both logs the same", str(measured["training"]["same_logs"]), "True"),
+        ("DDPG env steps/s while training", f"{training:,.0f}", "≥ 2,500"),
+        ("… every run's log the same", str(measured["training"]["same_logs"]), "True"),
     ]  # fmt: skip
 
 

@@ -5,7 +5,7 @@ its policies and reward then serve the rest: the env with a constant pedal and w
 acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, the evaluation
 batch on a local Ray against the local pool (when Ray is installed; `bench/ray_backend.py`), GIRL and
 the MLE fit, a road family built with netconvert and from its cache (`bench/road_family.py`), DDPG's
-update and training env steps/s with its greedy worker and without (`bench/ddpg_speed.py`), REINFORCE
+update and training env steps/s (`bench/ddpg_speed.py`), REINFORCE
 against DDPG to convergence (3 seeds), and our DDPG against Stable-Baselines3's (3 seeds,
 when the `bench` extra is installed; `bench/sb3_compare.py`). Writes bench/results.json and
 bench/results.md (the tables the README's performance section shows). About 10 minutes on 2 cores.

@@ -31,7 +31,6 @@ from agent.ddpg import (
     train_ddpg,
     training_start,
 )
-from agent.greedy import GreedyWorker
 from irl.policy_features import features_from_observations
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
@@ -48,13 +47,6 @@ TINY = DDPGConfig(max_episodes=6, memory_size=600, checkpoint_every=3, random_st
 def comparable_log(folder) -> pd.DataFrame:
     """A run's log without its wall-time columns."""
     return pd.read_csv(folder / "ddpg_log.csv").drop(columns=list(WALL_TIME_COLUMNS))
-
-
-@pytest.fixture
-def worker_from_the_first_episode(monkeypatch):
-    """With `greedy_worker`, the worker takes every greedy run, from the first (training waits for it
-    to start), so that these short runs go through the worker and the episodes trained ahead."""
-    monkeypatch.setattr(GreedyWorker, "ready", property(lambda worker: worker._started.result() is None))
 
 
 @pytest.fixture(scope="module")
@@ -168,65 +160,23 @@ def test_deterministic(tiny_run, tmp_path):
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
 
 
-@pytest.mark.parametrize(("greedy_worker", "killed_in"), [(False, 5), (True, 6)])
-def test_resume_after_kill_matches_uninterrupted(
-    tiny_run, tmp_path, monkeypatch, greedy_worker, killed_in, worker_from_the_first_episode
-):
-    # with the worker, episode 6 trains ahead of episode 5's greedy run, whose row is not written yet
+def test_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path, monkeypatch):
     _, folder = tiny_run
     training = ddpg._training_episode
 
     def killed(run, env, layers, config, episode):
-        if episode == killed_in:
+        if episode == 5:
             raise KeyboardInterrupt
         return training(run, env, layers, config, episode)
 
     monkeypatch.setattr(ddpg, "_training_episode", killed)
     with pytest.raises(KeyboardInterrupt):
-        train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=greedy_worker)
+        train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False)
     assert len(pd.read_csv(tmp_path / "ddpg_log.csv")) == 4  # one row past the checkpoint at 3
     monkeypatch.setattr(ddpg, "_training_episode", training)
-    result = train_ddpg(
-        TINY, PAPER_REWARD, tmp_path, resume=True, progress=False, greedy_worker=greedy_worker
-    )
+    result = train_ddpg(TINY, PAPER_REWARD, tmp_path, resume=True, progress=False)
     pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
     assert len(result.log) == TINY.max_episodes
-
-
-def _assert_same_checkpoint(folder, other) -> None:
-    ours, theirs = (torch.load(f / "ddpg.pt", weights_only=False) for f in (folder, other))
-    for name, network in theirs["networks"].items():
-        for key, value in network.items():
-            if isinstance(value, torch.Tensor):
-                assert torch.equal(ours["networks"][name][key], value), (name, key)
-    for key, value in theirs["memory"].items():
-        assert torch.equal(ours["memory"][key], value) if isinstance(value, torch.Tensor) else True
-        assert not isinstance(value, int) or ours["memory"][key] == value
-    assert ours["rngs"] == theirs["rngs"] and ours["noise"] == theirs["noise"]
-    first, second = (DDPGPolicy.load(f / "ddpg_policy.pt") for f in (folder, other))
-    for w, w_other in zip(first.weights + first.biases, second.weights + second.biases, strict=True):
-        assert np.array_equal(w, w_other)
-
-
-def test_greedy_runs_in_the_worker_give_the_in_process_results(
-    tiny_run, tmp_path, worker_from_the_first_episode
-):
-    _, folder = tiny_run  # greedy runs in this process, the default
-    train_ddpg(TINY, PAPER_REWARD, tmp_path, progress=False, greedy_worker=True)
-    pd.testing.assert_frame_equal(comparable_log(tmp_path), comparable_log(folder))
-    _assert_same_checkpoint(folder, tmp_path)
-
-
-def test_the_episode_trained_ahead_is_undone_when_training_finishes(
-    tmp_path, monkeypatch, worker_from_the_first_episode
-):
-    # finished after episode 4 of 6: with the worker, episode 5 trained ahead and must leave no trace
-    monkeypatch.setattr(ddpg, "finished", lambda log, config: len(log) >= 4)
-    for name, worker in (("worker", True), ("here", False)):
-        train_ddpg(TINY, PAPER_REWARD, tmp_path / name, progress=False, greedy_worker=worker)
-    pd.testing.assert_frame_equal(comparable_log(tmp_path / "worker"), comparable_log(tmp_path / "here"))
-    assert len(comparable_log(tmp_path / "here")) == 4
-    _assert_same_checkpoint(tmp_path / "worker", tmp_path / "here")
 
 
 def test_resume_refuses_another_config(tiny_run, tmp_path):
