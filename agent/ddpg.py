@@ -141,6 +141,12 @@ class DDPGConfig:
     """Episodes between checkpoints (`ddpg.pt`); one is also written at the end."""
     initial_speed: float = 60.0 / 3.6
     """Start speed (m/s) of training and greedy episodes: the paper trains at 60 km/h, the limit."""
+    greedy_speeds: tuple[float, ...] = ()
+    """Start speeds (m/s) of the greedy evaluation after each episode, each from the departure; empty:
+    `initial_speed` alone. With several, the greedy run succeeds when every start does and its return
+    is their mean (`agent.greedy.greedy_episode`), so the solve and the actor kept (`patience`) are
+    judged over all of them: kept on its 60 km/h runs alone, `make train`'s actor failed 6 of the
+    batch's 45 seen cases, from 65–70 km/h."""
     scenario: str | tuple[str, ...] | None = None
     """Training road (folder or .sumocfg; None: `sumo_net.DEFAULT_SCENARIO`), or several: each training
     episode draws one (`episode_road`), the greedy evaluations take them in turn."""
@@ -159,6 +165,7 @@ class DDPGConfig:
                 object.__setattr__(self, name, value)
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "start_speeds", tuple(float(v) for v in self.start_speeds))
+        object.__setattr__(self, "greedy_speeds", tuple(float(v) for v in self.greedy_speeds))
         if isinstance(self.scenario, str | Path):
             object.__setattr__(self, "scenario", str(self.scenario))
         elif self.scenario is not None:
@@ -167,6 +174,10 @@ class DDPGConfig:
             object.__setattr__(self, "learning_starts", self.memory_size)
         if self.noise_side not in NOISE_SIDES:
             raise InputError(f"DDPG noise_side must be one of {', '.join(NOISE_SIDES)}")
+        if not all(v > 0.0 for v in self.greedy_speeds):
+            raise InputError(
+                f"DDPG greedy_speeds must be positive (m/s), got {list(self.greedy_speeds)}"
+            )
         if not 0.0 < self.gamma < 1.0:
             raise InputError(f"DDPG gamma must be in (0, 1), got {self.gamma}")
         if not self.batch_size <= self.learning_starts <= self.memory_size:
@@ -178,7 +189,8 @@ class DDPGConfig:
 
     def greedy_settings(self) -> GreedySettings:
         """What the greedy evaluations need (`agent.greedy`)."""
-        return GreedySettings(self.seed, self.initial_speed, self.gamma, self.scenario)
+        speeds = self.greedy_speeds or (self.initial_speed,)
+        return GreedySettings(self.seed, speeds, self.gamma, self.scenario)
 
     def as_dict(self) -> dict[str, Any]:
         """The resolved fields as a plain dict (`config.json`)."""
@@ -383,16 +395,17 @@ class DDPGResult:
 LOG_COLUMNS = (
     "episode", "start_d_stop", "start_speed", "steps", "env_steps", "return", "critic_loss", "noise",
     "outcome", "stop_distance", "greedy_steps", "greedy_return", "greedy_outcome",
-    "greedy_stop_distance", "greedy_success", "greedy_peak_acceleration", "greedy_overspeed", "road",
-    "greedy_road", "seconds",
+    "greedy_stop_distance", "greedy_success", "greedy_successes", "greedy_peak_acceleration",
+    "greedy_overspeed", "road", "greedy_road", "seconds",
 )  # fmt: skip
 """`ddpg_log.csv`, per episode (1-based): the training episode's start (d_stop m, speed m/s), steps, the
 total training steps so far, its return Σγ^k r_k (tail included), the mean critic loss over its updates
 (NaN before learning starts), the noise scale at its end, outcome and final d_stop (m); then the same
 for the greedy evaluation from `initial_speed` that follows it, with `sumo_net.success`'s verdict, its
-peak |a| (m/s²) and overspeed share; the roads (indices into the config's roads, 0 for one road) of the
-training and of the greedy episode; and the wall time (s) since the previous row (their sum is the
-run's)."""
+peak |a| (m/s²) and overspeed share (from several `greedy_speeds`: the worst start's columns, their mean
+return, and how many starts succeeded); the roads (indices into the config's roads, 0 for one road)
+of the training and of the greedy episode; and the wall time (s) since the previous row (their sum is
+the run's)."""
 
 WALL_TIME_COLUMNS = ("seconds",)
 """Log columns that differ between identical runs."""

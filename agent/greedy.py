@@ -24,8 +24,8 @@ class GreedySettings:
     """What a greedy run needs of `agent.ddpg.DDPGConfig` (its fields of the same names)."""
 
     seed: int
-    initial_speed: float
-    """m/s."""
+    speeds: tuple[float, ...]
+    """Start speeds (m/s), each from the departure."""
     gamma: float
     scenario: str | tuple[str, ...] | None
 
@@ -56,11 +56,29 @@ def float64_layers(layers: Layers) -> Layers:
 def greedy_episode(
     env: WeightedReward, layers: Layers, settings: GreedySettings, episode: int
 ) -> dict[str, Any]:
-    """Run the actor (`layers`, float64) without noise from the departure at `initial_speed` on the
-    episode's greedy road (`episode_road`); its log columns (`agent.ddpg.LOG_COLUMNS`)."""
+    """Run the actor (`layers`, float64) without noise from the departure at each of `speeds` on the
+    episode's greedy road (`episode_road`); its log columns (`agent.ddpg.LOG_COLUMNS`).
+
+    With several starts the run succeeds when every start does, `greedy_return` is their mean, and the
+    other columns are the worst start's (the failed one, else the one, of lowest return): the actor
+    kept is the best over all of them, not over the one start training began at."""
+    runs = [_greedy_start(env, layers, settings, episode, v0) for v0 in settings.speeds]
+    worst = min(runs, key=lambda run: (run["greedy_success"], run["greedy_return"]))
+    successes = sum(run["greedy_success"] for run in runs)
+    return worst | {
+        "greedy_return": float(np.mean([run["greedy_return"] for run in runs])),
+        "greedy_success": successes == len(runs),
+        "greedy_successes": successes,
+    }
+
+
+def _greedy_start(
+    env: WeightedReward, layers: Layers, settings: GreedySettings, episode: int, v0: float
+) -> dict[str, Any]:
+    """One greedy run from the departure at `v0` (m/s); its columns."""
     base: StopSignEnv = env.unwrapped
     road = episode_road(settings.seed, episode, "greedy", len(base.roads))
-    options = {"initial_speed": settings.initial_speed, "start_position": None, "road": road}
+    options = {"initial_speed": v0, "start_position": None, "road": road}
     obs, _ = env.reset(seed=episode_seed(settings.seed, episode, "greedy"), options=options)
     states, pedals = [base.state_values], []
     action = np.zeros(1, dtype=np.float32)

@@ -236,3 +236,28 @@ def test_a_worker_unpickles_the_policy_without_importing_torch():
         [sys.executable, "-c", code], input=pickle.dumps(policy), capture_output=True, check=True
     )
     assert result.stdout.decode().split()[0] == "False"
+
+
+def test_greedy_runs_from_several_starts_keep_the_worst_and_the_mean_return():
+    from agent.greedy import GreedySettings, float64_layers, greedy_episode, rewarded_env
+
+    layers = float64_layers(linear_layers(Learner(DDPGConfig(seed=2)).actor))
+    settings = GreedySettings(seed=0, speeds=(), gamma=0.99, scenario=None)
+    env = rewarded_env(settings, PAPER_REWARD)
+    try:
+        one = {v: greedy_episode(env, layers, replace(settings, speeds=(v,)), 1) for v in (8.0, 19.0)}
+        both = greedy_episode(env, layers, replace(settings, speeds=(8.0, 19.0)), 1)
+    finally:
+        env.close()
+    returns = [run["greedy_return"] for run in one.values()]
+    assert both["greedy_return"] == pytest.approx(np.mean(returns))
+    assert both["greedy_successes"] == sum(run["greedy_success"] for run in one.values())
+    assert both["greedy_success"] == all(run["greedy_success"] for run in one.values())
+    worst = min(one.values(), key=lambda run: (run["greedy_success"], run["greedy_return"]))
+    assert both["greedy_steps"] == worst["greedy_steps"]
+    assert both["greedy_outcome"] == worst["greedy_outcome"]
+
+
+def test_greedy_speeds_must_be_positive():
+    with pytest.raises(InputError, match="greedy_speeds"):
+        DDPGConfig(greedy_speeds=(10.0, 0.0))
