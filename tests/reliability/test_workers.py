@@ -149,10 +149,11 @@ def test_worker_exceptions_surface_never_hang(kind, request):
 @pytest.mark.parametrize("done", [0, 4], ids=["while the workers start", "mid-pool"])
 def test_ctrl_c_stops_a_running_pool(tmp_path, done):
     """Ctrl-C (SIGINT to the terminal's process group) once `done` episodes are done stops the
-    command within seconds, in one line."""
+    command within seconds, in one line. 4000 episodes last longer than one interval of the plain
+    progress lines (`sumo_net.progress.LOG_INTERVAL`), so a line shows episodes done before the end."""
     out = tmp_path / "d.csv"
     log = tmp_path / "stderr.txt"
-    args = ["-m", "apprentice.cli", "demos", "generate", "--episodes", "400", "--out", str(out)]
+    args = ["-m", "apprentice.cli", "demos", "generate", "--episodes", "4000", "--out", str(out)]
     with log.open("w") as stderr:
         process = subprocess.Popen(
             [sys.executable, *args], stderr=stderr, stdout=subprocess.DEVNULL, start_new_session=True,
@@ -160,7 +161,7 @@ def test_ctrl_c_stops_a_running_pool(tmp_path, done):
         )  # fmt: skip
     try:
         deadline = time.monotonic() + 60.0
-        while max(map(int, re.findall(r"(\d+)/400", log.read_text())), default=-1) < done:
+        while max(map(int, re.findall(r"(\d+)/4000", log.read_text())), default=-1) < done:
             assert process.poll() is None and time.monotonic() < deadline, log.read_text()
             time.sleep(0.2)
         os.killpg(process.pid, signal.SIGINT)
