@@ -40,3 +40,15 @@ def small_family(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("families") / "small.toml"
     path.write_text(SMALL_FAMILY)
     return path
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Torch on one thread, as DDPG trains (`DDPGConfig.torch_threads`): for 64-wide layers on a
+    shared machine more threads only contend."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -7,7 +7,6 @@ from functools import partial
 
 import numpy as np
 import pytest
-import torch
 
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
@@ -28,13 +27,7 @@ def sb3_logs_in_tmp_path(tmp_path, monkeypatch):
     monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3_logs"))
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Small networks on a shared machine: more threads only contend (25 s instead of 1 s here)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def learn_briefly(env_id, out) -> tuple[np.ndarray, np.ndarray]:

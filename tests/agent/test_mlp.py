@@ -14,14 +14,7 @@ from agent.ddpg import DDPGConfig, Learner
 from agent.mlp import FusedAdam, backward, forward, layer_views, mlp
 from bench.ddpg_speed import AutogradLearner, random_memory
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One thread, as training runs (`DDPGConfig.torch_threads`): threads only slow 64-wide layers."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _assert_same_state(ours: dict, reference: dict) -> None:
