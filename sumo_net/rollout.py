@@ -11,9 +11,11 @@ from __future__ import annotations
 import atexit
 import contextlib
 import multiprocessing
+import os
 import pickle
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -98,6 +100,15 @@ def _init_worker(step_length: float, started: Any = None) -> None:
     _worker_started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     atexit.register(_close_worker_env)
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+
+
+def _exit_when_orphaned(parent: int, every_s: float = 1.0) -> None:
+    """Exit this worker once its parent is gone: a parent killed outright (SIGKILL, SIGTERM) never
+    closes its pool, and its workers would wait on their queue for ever, each holding a SUMO."""
+    while os.getppid() == parent:
+        time.sleep(every_s)
+    os._exit(1)
 
 
 @dataclass(frozen=True)

@@ -213,3 +213,32 @@ def test_workers_leave_no_temp_folders(how, tmp_path, monkeypatch):
         )
         assert result.returncode == 0, result.stderr
     assert _driver_folders(temp) == []
+
+
+KILLED_PARENT = (
+    "import os, signal; from sumo_net import Case, Dynamics, RolloutPool; "
+    "from tests.helpers import StopController; pool = RolloutPool(2); "
+    "pool.run(StopController(Dynamics()), [Case(10.0, seed=i) for i in range(4)]); "
+    "print(' '.join(map(str, pool._executor._processes)), flush=True); "
+    "os.kill(os.getpid(), signal.SIGKILL)"
+)
+
+
+def test_workers_exit_when_their_parent_is_killed():
+    """A parent killed outright (SIGKILL: no cleanup runs) leaves no worker behind holding a SUMO."""
+    result = run_guarded(["-c", KILLED_PARENT], cwd=ROOT)
+    assert result.returncode == -signal.SIGKILL, result.stderr
+    workers = [int(pid) for pid in result.stdout.split()]
+    assert len(workers) == 2
+    deadline = time.monotonic() + 10.0
+    while any(_alive(pid) for pid in workers):
+        assert time.monotonic() < deadline, f"workers {workers} outlived their parent"
+        time.sleep(0.2)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
