@@ -146,6 +146,12 @@ def test_worker_exceptions_surface_never_hang(kind, request):
         assert any("rollout item 2" in note for note in report["notes"]), report
 
 
+def _sigint_as_in_a_terminal() -> None:
+    """SIGINT's default action in the child, whatever the suite inherited: a shell starts background
+    jobs (`make test &`) with SIGINT ignored, and an ignored signal stays ignored across exec."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("done", [0, 4], ids=["while the workers start", "mid-pool"])
 def test_ctrl_c_stops_a_running_pool(tmp_path, done):
     """Ctrl-C (SIGINT to the terminal's process group) once `done` episodes are done stops the
@@ -157,7 +163,7 @@ def test_ctrl_c_stops_a_running_pool(tmp_path, done):
     with log.open("w") as stderr:
         process = subprocess.Popen(
             [sys.executable, *args], stderr=stderr, stdout=subprocess.DEVNULL, start_new_session=True,
-            env=dict(os.environ, PYTHONPATH=str(ROOT)),
+            env=dict(os.environ, PYTHONPATH=str(ROOT)), preexec_fn=_sigint_as_in_a_terminal,
         )  # fmt: skip
     try:
         deadline = time.monotonic() + 60.0
