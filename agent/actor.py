@@ -19,9 +19,8 @@ import numpy as np
 from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
 from irl.policy_features import NAMES as FEATURE_NAMES
 from irl.policy_features import (
-    BatchFeatures,
+    FeatureBatching,
     PolicyFeatureConfig,
-    batch_state_features,
     single_state_features,
 )
 from sumo_net.errors import InputError
@@ -59,7 +58,7 @@ POLICY_FORMAT = "apprentice-drive ddpg policy"
 
 
 @dataclass(frozen=True, eq=False)
-class DDPGPolicy:
+class DDPGPolicy(FeatureBatching):
     """The trained actor μ(φ(s)) as a picklable policy for rollout workers: numpy, no torch per step.
 
     `sumo_net.Policy`: `policy(obs, rng) -> pedal` (deterministic: `rng` is unused).
@@ -80,21 +79,10 @@ class DDPGPolicy:
     def __call__(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> float:
         return actor_forward(self._layers, single_state_features(obs, self.features))
 
-    def act_batch(
-        self, obs: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
-    ) -> np.ndarray:
-        """Pedals (M,) for observations (M, 6); row i equals `self(obs[i])` bit for bit."""
-        return self.act_features(batch_state_features(obs, self.features))
-
-    @property
-    def batch_features(self) -> BatchFeatures:
-        """The φ map `act_features` takes (`sumo_net.vector_rollout.FeaturePolicy`)."""
-        return BatchFeatures(self.features)
-
     def act_features(
         self, phi: np.ndarray, rngs: Sequence[np.random.Generator] | None = None
     ) -> np.ndarray:
-        """`act_batch` from the batch's features φ (M, 9) (`batch_features` of its observations)."""
+        """Pedals (M,) from a batch's features φ (M, 9); row i equals `self(obs[i])` bit for bit."""
         return actor_forward_batch(self._layers, phi)
 
     @staticmethod

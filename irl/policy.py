@@ -18,9 +18,8 @@ import numpy as np
 from irl.policy_features import (
     DEFAULT_CONFIG,
     NAMES,
-    BatchFeatures,
+    FeatureBatching,
     PolicyFeatureConfig,
-    batch_state_features,
     features_from_rows,
     single_state_features,
 )
@@ -49,7 +48,7 @@ def gaussian_score(phi: np.ndarray, actions: np.ndarray, theta: np.ndarray, sigm
 
 
 @dataclass(frozen=True)
-class LinearGaussianPolicy:
+class LinearGaussianPolicy(FeatureBatching):
     """pedal ~ N(θᵀφ(s), σ²); `deterministic` acts with the mean θᵀφ(s) (the paper's check, step 4)."""
 
     theta: np.ndarray
@@ -70,18 +69,9 @@ class LinearGaussianPolicy:
         mean = sum(w * x for w, x in zip(self._theta, phi, strict=True))
         return mean if self.deterministic else mean + self.sigma * float(rng.standard_normal())
 
-    def act_batch(self, obs: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        """Pedals (M,) for observations (M, 6), ego i's noise from `rngs[i]`: row i equals
-        `self(obs[i], rngs[i])` bit for bit (θᵀφ summed left to right, as `__call__`'s `sum`)."""
-        return self.act_features(batch_state_features(obs, self.features), rngs)
-
-    @property
-    def batch_features(self) -> BatchFeatures:
-        """The φ map `act_features` takes (`sumo_net.vector_rollout.FeaturePolicy`)."""
-        return BatchFeatures(self.features)
-
     def act_features(self, phi: np.ndarray, rngs: Sequence[np.random.Generator]) -> np.ndarray:
-        """`act_batch` from the batch's features φ (M, 9) (`batch_features` of its observations)."""
+        """Pedals (M,) from a batch's features φ (M, 9), ego i's noise from `rngs[i]`: row i equals
+        `self(obs[i], rngs[i])` bit for bit (θᵀφ summed left to right, as `__call__`'s `sum`)."""
         mean = phi[:, 0] * self._theta[0]
         for j in range(1, len(self._theta)):
             mean = mean + phi[:, j] * self._theta[j]

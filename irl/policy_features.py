@@ -187,6 +187,23 @@ class BatchFeatures:
         return batch_state_features(obs, self.config)
 
 
+class FeatureBatching:
+    """`act_batch` and `batch_features` for a policy of φ (`sumo_net.vector_rollout.FeaturePolicy`): the
+    class has a `features` config and `act_features(phi (M, 9), rngs) → pedals (M,)`."""
+
+    features: PolicyFeatureConfig
+
+    def act_batch(self, obs: np.ndarray, rngs: Any = None) -> np.ndarray:
+        """Pedals (M,) for observations (M, 6), row i's noise (if any) from `rngs[i]`: each row equals
+        the policy's own call on `obs[i]` bit for bit."""
+        return self.act_features(self.batch_features(obs), rngs)  # type: ignore[attr-defined]
+
+    @property
+    def batch_features(self) -> BatchFeatures:
+        """The φ map `act_features` takes; policies with equal maps share φ in a batch."""
+        return BatchFeatures(self.features)
+
+
 def _math_exp(x: np.ndarray) -> np.ndarray:
     """`math.exp` of each element (numpy's own exp differs in the last bit on some)."""
     return np.array([math.exp(value) for value in x.tolist()])
