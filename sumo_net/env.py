@@ -25,7 +25,6 @@ its front passes the stop line (`ran_stop`); truncated at the scenario's time li
 
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
 import weakref
@@ -39,6 +38,21 @@ import numpy as np
 
 from sumo_net.backend import Simulation, display_available, open_simulation
 from sumo_net.dynamics import Dynamics
+from sumo_net.env_inputs import (
+    ResetNeededError,
+    check_driver,
+    check_initial_speed,
+    check_open,
+    check_options,
+    check_pedal,
+    check_road,
+    check_seed,
+    check_start_position,
+    check_step_length,
+    check_whole,
+    lane_at_start,
+    scenario_paths,
+)
 from sumo_net.errors import InputError
 from sumo_net.scenario import EGO_ID, Scenario
 
@@ -71,8 +85,13 @@ DEFAULT_INITIAL_SPEED = 60.0 / 3.6
 
 OBS_LOW = (0.0, -50.0, -50.0, 0.0, 0.0, 0.0)
 OBS_HIGH = (100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP)
-"""The observation's bounds, per `OBS_FIELDS` (m/s, m/s², m); the initial speed lies in
-[REST_SPEED, OBS_HIGH[0]]."""
+"""The observation's bounds, per `OBS_FIELDS` (m/s, m/s², m)."""
+
+INITIAL_SPEEDS = (REST_SPEED, OBS_HIGH[0])
+"""The initial speeds (m/s) a reset takes: from rest's threshold to the observation's bound on v."""
+
+RESET_OPTIONS = ("initial_speed", "scenario", "road", "start_position", "driver", "speed_mode")
+"""The options `StopSignEnv.reset` knows (its docstring says what each does)."""
 
 RENDER_MODES = ("ansi", "rgb_array", "human")
 """Every render mode the env knows; its `metadata` lists those that work here ("human": a display)."""
@@ -90,32 +109,6 @@ def sumo_options(seed: int, step_length: float) -> list[str]:
         "--no-step-log", "true", "--no-warnings", "true", "--duration-log.disable", "true",
         "--end", "-1",
     ]  # fmt: skip
-
-
-def scenario_paths(given: str | Path | Sequence[str | Path] | None) -> list[str | Path]:
-    """The folders of a `scenario` argument or option: one folder (None: the shipped road), or
-    several."""
-    paths = [given or DEFAULT_SCENARIO] if isinstance(given, str | Path | None) else list(given)
-    if not paths:
-        raise InputError("scenario: give at least one scenario folder")
-    return paths
-
-
-def check_road(given: Any, roads: int) -> int:
-    """`given` as an index into `roads` roads, or `InputError` (one line)."""
-    if isinstance(given, bool) or not isinstance(given, int | np.integer):
-        raise InputError(f"road must be an index into the env's roads, got {given!r}")
-    if not 0 <= given < roads:
-        raise InputError(f"road {given} is not one of the env's {roads} roads")
-    return int(given)
-
-
-def check_initial_speed(given: Any) -> float:
-    """`given` (m/s) as an initial speed in [REST_SPEED, OBS_HIGH[0]], or `InputError` (one line)."""
-    v0 = float(given)
-    if not REST_SPEED <= v0 <= OBS_HIGH[0]:  # NaN fails too
-        raise InputError(f"initial_speed must be between {REST_SPEED} and {OBS_HIGH[0]:g} m/s, got {v0}")
-    return v0
 
 
 def observation_box() -> gym.spaces.Box:
@@ -153,11 +146,9 @@ class StopSignEnv(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *RENDER_MODES):
-            raise ValueError(f"render_mode {render_mode!r} not in {list(RENDER_MODES)}")
-        if not step_length > 0:
-            raise ValueError("step_length must be positive (s)")
+            raise InputError(f"render_mode {render_mode!r} not in {list(RENDER_MODES)}")
         self.render_mode = render_mode
-        self.step_length = float(step_length)
+        self.step_length = check_step_length(step_length)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self.observation_space = observation_box()
         self._scenarios: dict[Path, Scenario] = {}
@@ -189,31 +180,44 @@ class StopSignEnv(gym.Env):
 
     def _roads(self, given: str | Path | Sequence[str | Path] | None) -> tuple[Scenario, ...]:
         """The scenarios of a `scenario` argument or option (`scenario_paths`)."""
-        return tuple(self._scenario(path) for path in scenario_paths(given))
+        return tuple(self._scenario(path) for path in scenario_paths(given, DEFAULT_SCENARIO))
 
-    def _pick_road(self, given: Any) -> int:
-        """The episode's road: `given` (an index into `roads`), else drawn when there are several."""
-        if given is not None:
-            return check_road(given, len(self.roads))
-        return int(self.np_random.integers(len(self.roads))) if len(self.roads) > 1 else 0
+    def _checked(self, seed: Any, options: Any) -> dict[str, Any]:
+        """The reset's seed and options, each checked (`sumo_net.env_inputs`) before the reset
+        changes anything; a new `scenario` is loaded here, and `road` checked against its roads."""
+        given = check_options(options, RESET_OPTIONS, "env")
+        scenario = given.get("scenario")
+        roads = self.roads if scenario is None else self._roads(scenario)
+        road = given.get("road")
+        v0 = given.get("initial_speed")
+        return {
+            "seed": check_seed(seed),
+            "roads": roads,
+            "road": None if road is None else check_road(road, len(roads)),
+            "v0": check_initial_speed(DEFAULT_INITIAL_SPEED if v0 is None else v0, INITIAL_SPEEDS),
+            "start": check_start_position(given.get("start_position")),
+            "driver": check_driver(given.get("driver")),
+            "speed_mode": check_whole(given.get("speed_mode", SPEED_MODE_SUMO_DEFAULT), "speed_mode"),
+        }
 
     # -- gymnasium API -------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        if self._closed:
-            raise RuntimeError("reset() on a closed StopSignEnv")
-        options = options or {}
-        if options.get("scenario") is not None:
-            self.roads = self._roads(options["scenario"])
-        self.road = self._pick_road(options.get("road"))
-        if self.roads[self.road] is not self.scenario:
-            self.scenario = self.roads[self.road]
+        check_open(self._closed, "reset")
+        given = self._checked(seed, options)
+        self._done = True  # until the new episode is under way
+        super().reset(seed=given["seed"])
+        self.roads, road, v0, start = given["roads"], given["road"], given["v0"], given["start"]
+        if road is None:  # drawn when there are several
+            road = int(self.np_random.integers(len(self.roads))) if len(self.roads) > 1 else 0
+        self.road = road
+        if self.roads[road] is not self.scenario:
+            self.scenario = self.roads[road]
             self.dynamics = Dynamics(self.scenario.vehicle)
-        v0 = check_initial_speed(options.get("initial_speed", DEFAULT_INITIAL_SPEED))
+        start_lane = None if start is None else lane_at_start(self.scenario, start)
         sumo_seed = int(self.np_random.integers(0, 2**31 - 1))
         args = sumo_args(self.scenario.sumocfg, sumo_seed, self.step_length)
-        driver = options.get("driver")
+        driver = given["driver"]
         if driver is not None:
             args += ["--additional-files", str(self._write_driver(driver))]
         self._simulation.load(args)
@@ -223,16 +227,14 @@ class StopSignEnv(gym.Env):
         self._sumo_drives = driver is not None
         if self._sumo_drives:
             vehicle.setType(EGO_ID, DRIVER_VTYPE)
-            vehicle.setSpeedMode(EGO_ID, int(options.get("speed_mode", SPEED_MODE_SUMO_DEFAULT)))
+            vehicle.setSpeedMode(EGO_ID, given["speed_mode"])
         else:
             vehicle.setSpeedMode(EGO_ID, SPEED_MODE_UNCHECKED)
-        start = options.get("start_position")
-        if start is not None:
-            lane, offset = self.scenario.lane_at(float(start))
-            vehicle.moveTo(EGO_ID, lane, offset)
+        if start_lane is not None:
+            vehicle.moveTo(EGO_ID, *start_lane)
         vehicle.setPreviousSpeed(EGO_ID, v0, 0.0)
         self._t0 = sumo.simulation.getTime()
-        position = vehicle.getLanePosition(EGO_ID) if start is None else float(start)
+        position = vehicle.getLanePosition(EGO_ID) if start is None else start
         self._start = position - vehicle.getDistance(EGO_ID)  # route position = _start + odometer
         self._segment = 0
         self._done = False
@@ -241,12 +243,14 @@ class StopSignEnv(gym.Env):
 
     def step(self, action):
         if self._done:
-            raise RuntimeError("step() after the episode ended: call reset()")
+            check_open(self._closed, "step")
+            when = "before the first reset()" if not self._state else "after the episode ended"
+            raise ResetNeededError(f"step() {when}: call reset()")
         sumo = self._sumo
         vehicle = sumo.vehicle
         v_before = self._state[1]
         if not self._sumo_drives:
-            pedal = _pedal(action)
+            pedal = check_pedal(action)
             pedal = -1.0 if pedal < -1.0 else (1.0 if pedal > 1.0 else pedal)
             acceleration = self.dynamics.acceleration(pedal, v_before)
             vehicle.setAcceleration(EGO_ID, acceleration, self.step_length)
@@ -313,6 +317,7 @@ class StopSignEnv(gym.Env):
         if not getattr(self, "_closed", True):
             self._simulation.close()
             self._closed = True
+            self._done = True
             if self._driver_folder is not None:
                 self._remove_driver_folder()
 
@@ -348,18 +353,6 @@ class StopSignEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         return np.array(self._state[1:], dtype=np.float32)
-
-
-def _pedal(action: Any) -> float:
-    """The pedal of an action: shape (1,) or a scalar, and finite (`min`/`max` would turn NaN into a
-    full pedal)."""
-    shape = action.shape if isinstance(action, np.ndarray) else np.shape(action)
-    if shape != (1,) and shape != ():
-        raise InputError(f"action {action!r}: expected one pedal value (shape (1,)), got shape {shape}")
-    pedal = float(action[0] if shape else action)
-    if not math.isfinite(pedal):
-        raise InputError(f"action {action!r}: the pedal must be a finite number, got {pedal}")
-    return pedal
 
 
 def format_status(state: dict[str, float], pedal: float | None = None) -> str:

@@ -36,6 +36,7 @@ acceleration: per-id calls were faster than a subscription's result dicts (docs/
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import tempfile
@@ -43,6 +44,7 @@ import weakref
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Real
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -55,15 +57,27 @@ from sumo_net.backend import Simulation, open_simulation, sumo_binary
 from sumo_net.dynamics import Dynamics
 from sumo_net.env import (
     DEFAULT_INITIAL_SPEED,
+    DEFAULT_SCENARIO,
     DISTANCE_CAP,
+    INITIAL_SPEEDS,
     REST_SPEED,
     SPEED_MODE_UNCHECKED,
     STATE_FIELDS,
-    check_initial_speed,
-    check_road,
     observation_box,
-    scenario_paths,
     sumo_options,
+)
+from sumo_net.env_inputs import (
+    ResetNeededError,
+    check_initial_speed,
+    check_open,
+    check_options,
+    check_pedals,
+    check_road,
+    check_seed,
+    check_start_position,
+    check_step_length,
+    lane_at_start,
+    scenario_paths,
 )
 from sumo_net.errors import InputError
 from sumo_net.scenario import EGO_ID, Scenario, ScenarioError, _config_value, _parse_xml
@@ -76,6 +90,9 @@ OUTCOMES = np.array(["", "ran_stop", "stopped", "timeout"], dtype=object)
 
 ROAD_SPACING = 5000.0
 """y offset (m) between the roads of a merged net, which keeps them apart in pictures."""
+
+RESET_OPTIONS = ("initial_speed", "road", "start_position", "scenario", "reset_mask")
+"""The options `StopSignVectorEnv.reset` knows (its docstring says what each does)."""
 
 
 @dataclass(frozen=True)
@@ -188,6 +205,11 @@ def _per_ego(value: Any, count: int, name: str) -> list[Any]:
     return values
 
 
+def _is_nan(value: Any) -> bool:
+    """Whether a per-ego option's value is absent: None, or NaN (an array's way to leave one out)."""
+    return value is None or (isinstance(value, Real) and math.isnan(value))
+
+
 def _autoreset_mode(given: Any) -> AutoresetMode:
     try:
         mode = AutoresetMode(given)
@@ -220,11 +242,9 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise InputError(f"num_envs must be a whole number ≥ 1, got {num_envs!r}")
-        if not step_length > 0:
-            raise InputError(f"step_length must be positive (s), got {step_length!r}")
+        self.step_length = check_step_length(step_length)
         self.metadata = {**type(self).metadata, "autoreset_mode": _autoreset_mode(autoreset_mode)}
         self.num_envs = n = int(num_envs)
-        self.step_length = float(step_length)
         self._step_ms = round(float(f"{self.step_length:g}") * 1000.0)  # SUMO's step, as it parses it
         self.single_observation_space = observation_box()
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -244,6 +264,8 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._ids = [""] * n
         self._episodes = 0
+        self._started = False
+        """Whether `reset` has run: a step before it is an error."""
         self._load(scenario)
 
     # -- the simulation -------------------------------------------------------------------------
@@ -256,7 +278,7 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
 
     def _load(self, given: str | Path | Sequence[str | Path] | None) -> None:
         """(Re)start SUMO on the roads of `given`: their net (merged when several), their vTypes."""
-        paths = scenario_paths(given)
+        paths = scenario_paths(given, DEFAULT_SCENARIO)
         scenarios = [self._scenario(path) for path in paths]
         self.paths = tuple(Path(path).resolve() for path in paths)
         """The folders (or .sumocfg files) of `roads`, resolved."""
@@ -312,7 +334,7 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         vehicle.moveTo(vid, *self._departures[road])
         vehicle.setSpeedMode(vid, SPEED_MODE_UNCHECKED)
         if start is not None:
-            start_lane, offset = r.scenario.lane_at(start)
+            start_lane, offset = lane_at_start(r.scenario, start)
             vehicle.moveTo(vid, r.prefix + start_lane, offset)
         vehicle.setPreviousSpeed(vid, v0, 0.0)
         position = vehicle.getLanePosition(vid) if start is None else start
@@ -328,21 +350,23 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        options = dict(options or {})
-        mask = self._reset_mask(options.pop("reset_mask", None))
-        unknown = set(options) - {"initial_speed", "road", "start_position", "scenario"}
-        if unknown:
-            raise InputError(f"reset options {sorted(unknown)} are not known to the vector env")
+        check_open(self.closed, "reset")
+        options = check_options(options, RESET_OPTIONS, "vector env")
+        mask = self._reset_mask(options.get("reset_mask"))
         n = self.num_envs
         seeds = self._seeds(seed)
         speeds = _per_ego(options.get("initial_speed"), n, "initial_speed")
-        speeds = [check_initial_speed(DEFAULT_INITIAL_SPEED if v is None else v) for v in speeds]
+        speeds = [check_initial_speed(DEFAULT_INITIAL_SPEED if v is None else v, INITIAL_SPEEDS)
+                  for v in speeds]  # fmt: skip
         starts = _per_ego(options.get("start_position"), n, "start_position")
-        starts = [None if s is None or np.isnan(s) else float(s) for s in starts]
-        if options.get("scenario") is not None:
-            self._load(options["scenario"])
+        starts = [None if _is_nan(s) else check_start_position(s) for s in starts]
+        scenario = options.get("scenario")
+        count = len(self.roads) if scenario is None else len(scenario_paths(scenario, DEFAULT_SCENARIO))
         roads = _per_ego(options.get("road"), n, "road")
-        roads = [None if r is None else check_road(r, len(self.roads)) for r in roads]
+        roads = [None if r is None else check_road(r, count) for r in roads]
+        if scenario is not None:
+            self._load(scenario)
+        self._started = True
         self._end(np.flatnonzero(mask & self._running))
         self._ended[mask] = False
         for i in np.flatnonzero(mask):
@@ -353,7 +377,10 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        pedals = self._pedals(actions)
+        check_open(self.closed, "step")
+        if not self._started:
+            raise ResetNeededError("step() before the first reset(): call reset()")
+        pedals = check_pedals(actions, self.num_envs, self._running)
         run = np.flatnonzero(self._running)
         restart = np.flatnonzero(self._ended)
         vehicle = self._sumo.vehicle
@@ -423,14 +450,14 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         return mask.copy()
 
     def _seeds(self, seed: Any) -> list[int | None]:
-        if seed is None:
-            return [None] * self.num_envs
-        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            return [int(seed) + i for i in range(self.num_envs)]
+        """One seed (`check_seed`) or None per ego: `seed` + i for ego i, or one given per ego."""
+        if seed is None or not isinstance(seed, Sequence | np.ndarray) or isinstance(seed, str):
+            first = check_seed(seed)
+            return [None if first is None else first + i for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise InputError(f"seed: expected one per env ({self.num_envs}), got {len(seeds)}")
-        return seeds
+        return [check_seed(one) for one in seeds]
 
     def _begin(self, i: int, seed: int | None, road: int | None, v0: float, start: float | None) -> None:
         """Start ego i's episode: its generator (seeded, or going on), its road, its car."""
@@ -448,19 +475,6 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         for i in egos:
             remove(self._ids[i])
         self._running[egos] = False
-
-    def _pedals(self, actions: Any) -> np.ndarray:
-        """(N,) pedals of an (N, 1) or (N,) action; a running ego's must be finite (`InputError`)."""
-        pedals = np.asarray(actions, dtype=np.float64)
-        if pedals.shape not in ((self.num_envs,), (self.num_envs, 1)):
-            raise InputError(f"actions: expected shape ({self.num_envs}, 1), got {pedals.shape}")
-        pedals = pedals.reshape(self.num_envs)
-        bad = np.flatnonzero(~np.isfinite(pedals) & self._running)
-        if bad.size:
-            raise InputError(
-                f"actions: env {bad[0]}'s pedal must be a finite number, got {pedals[bad[0]]}"
-            )
-        return pedals
 
     def _accelerations(self, run: np.ndarray, pedals: np.ndarray) -> np.ndarray:
         """(M,) accelerations (m/s²) of the running egos `run` for their clipped pedals."""
