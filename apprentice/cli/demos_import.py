@@ -30,11 +30,14 @@ def _import(args: argparse.Namespace) -> None:
         label=args.label,
         style=args.style or "import",
         command=["apprentice", *sys.argv[1:]],
+        strict=args.strict,
     )
+    info = demos.meta["import"]
+    for doubt in info["warnings"]:
+        print(f"warning: {doubt}", file=sys.stderr)
     saved = append(args.out, demos) if args.append else demos
     if not args.append:
         demos.save(args.out)
-    info = demos.meta["import"]
     log_step = info["log_step_s"]
     outcomes = demos.episode_table()["outcome"].value_counts()
     total = f" (the set now holds {saved.n_episodes} episodes, {len(saved.rows)} rows)"
@@ -78,5 +81,10 @@ def add_command(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPars
     parser.add_argument("--label", choices=list(LABELS), default="good", help="label of every episode")
     parser.add_argument("--style", help="style name of every episode (default: import)")
     parser.add_argument("--append", action="store_true", help="add to --out instead of replacing it")
+    parser.add_argument(
+        "--strict", action="store_true",
+        help="refuse a log that looks implausible (speeds against distances, time gaps, the road's "
+        "length, the speed unit) instead of warning",
+    )  # fmt: skip
     parser.set_defaults(run=_import)
     return parser

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from irl.demos import log_plausibility
 from irl.demos.dataset import LABELS, DemoError, DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import clip_rate
 from sumo_net.dynamics import Dynamics
@@ -88,14 +89,17 @@ def import_log(
     label: str = "good",
     style: str = "import",
     command: Sequence[str] | None = None,
+    strict: bool = False,
 ) -> DemoSet:
     """The log at `path` as a demonstration set on `scenario`, resampled to `step_length` (s).
 
     `mapping` is `parse_map`'s answer; `speed_unit` ("ms" or "kmh") is the unit of the log's speed and
     limit columns; every episode gets `EpisodeInfo(source="import", style=style, label=label)`. The
     sidecar is `demo_meta(scenario, step_length, command)` (command: default `sys.argv`) plus, under
-    "import", the log, the mapping, the unit, the log's own step (s) and the share of clipped pedals.
-    Bad input of any kind raises DemoError before anything is written.
+    "import", the log, the mapping, the unit, the log's own step (s), the share of clipped pedals and
+    the log's implausibilities (`irl.demos.log_plausibility`: one line each, for the caller to show).
+    Bad input of any kind raises DemoError before anything is written; with `strict`, so does the first
+    implausibility.
     """
     path = Path(path)
     _check_mapping(mapping)
@@ -111,6 +115,9 @@ def import_log(
     dynamics = Dynamics(scenario.vehicle)
     episodes = log.episodes()
     trajectories = [_episode(log, rows, scenario, dynamics, step_length) for rows in episodes]
+    doubts = log_plausibility.problems(log, scenario, step_length, speed_unit, SPEED_UNITS)
+    if strict and doubts:
+        raise DemoError(f"{doubts[0]} (refused: --strict)")
     info = EpisodeInfo(source="import", style=style, label=label)
     log_steps = np.concatenate([np.diff(log.values["time"][rows]) for rows in episodes])
     meta = demo_meta(scenario, step_length, sys.argv if command is None else command)
@@ -124,6 +131,7 @@ def import_log(
             "max": float(log_steps.max()),
         },
         "pedal_clip_rate": clip_rate(trajectories),
+        "warnings": doubts,
     }
     if "episode" in mapping:
         meta["import"]["log_episodes"] = log.episode_ids
