@@ -11,7 +11,10 @@ Observation (float32, in this order; `OBS_FIELDS`):
     v_lim (m/s, legal limit here), v_lim_next (m/s, the next different limit ahead, or v_lim),
     d_lim_next (m, to that change, or 1000).
 Action: Box(-1, 1, (1,)), the pedal: > 0 throttle, < 0 brake (`sumo_net.dynamics`); beyond ±1 it is
-clipped, and an action of another shape or a non-finite pedal is refused (`InputError`).
+clipped, and an action of another shape, not a number or a non-finite pedal is refused (`InputError`).
+Every argument, reset option and action is checked once, at the edge (`sumo_net.env_inputs`, shared
+with the vector env): a wrong one is an `InputError` naming it; a call on a closed env, or a step before
+reset, is gymnasium's error for it (an `InputError` as well).
 SUMO can also drive (demonstrations): `reset(options={"driver": {vType attributes}})` hands the ego
 to SUMO's own driver model with those parameters; `step` then ignores its action and reports in
 `info["pedal"]` the pedal that reproduces SUMO's applied acceleration (inverse dynamics, clipped).
@@ -132,6 +135,9 @@ class StopSignEnv(gym.Env):
     (before SUMO's seed; a single road draws nothing), reported in `info["road"]`. Every reset loads
     its road's config into SUMO anyway (`simulation.load`), so a switch costs no more than a reset;
     the roads' `Scenario`s are read once, at construction.
+
+    `step_length` (s) lies in `sumo_net.env_inputs.STEP_LENGTH_RANGE`, in whole ms; an option not in
+    `RESET_OPTIONS` is refused.
     """
 
     metadata: ClassVar[dict[str, Any]] = {

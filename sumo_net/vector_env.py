@@ -22,7 +22,8 @@ and options, bit for bit (tests/sumo_net/test_vector_env.py checks every state a
 Several roads (`scenario` a list of folders) run on one net: each road's net with its ids prefixed
 `r<i>_`, merged by netconvert into a folder of this env's (removed on close). Options per ego (scalars
 or (N,) arrays): `initial_speed` (m/s), `road` (index), `start_position` (m along the route; NaN: the
-route's departure). SUMO's driver models (the single env's `driver` option) are not offered.
+route's departure). SUMO's driver models (the single env's `driver` option) are not offered. Arguments,
+options and actions are checked as the single env's are (`sumo_net.env_inputs`).
 
 Autoreset (gymnasium's `AutoresetMode`): NEXT_STEP (the default) resets an ended ego on the next step,
 ignoring its action there, with no seed (its generator goes on) and default options; DISABLED leaves it
@@ -356,8 +357,8 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         n = self.num_envs
         seeds = self._seeds(seed)
         speeds = _per_ego(options.get("initial_speed"), n, "initial_speed")
-        speeds = [check_initial_speed(DEFAULT_INITIAL_SPEED if v is None else v, INITIAL_SPEEDS)
-                  for v in speeds]  # fmt: skip
+        speeds = [DEFAULT_INITIAL_SPEED if v is None else v for v in speeds]
+        speeds = [check_initial_speed(v, INITIAL_SPEEDS) for v in speeds]
         starts = _per_ego(options.get("start_position"), n, "start_position")
         starts = [None if _is_nan(s) else check_start_position(s) for s in starts]
         scenario = options.get("scenario")
