@@ -23,7 +23,9 @@ two signs). Then the rows follow docs/design.md's data rows, as the env writes t
   no row, its d_stop is the episode's `d_final`.
 
 Every problem with a log raises `DemoError`: one line naming the file, the CSV line (header = line 1)
-and the column.
+and the column. A log that is well formed but implausible (`irl.demos.log_plausibility`: speeds against
+distances, time gaps, the road's length, the speed unit) is imported with its problems listed in the
+sidecar, for the caller to warn with, or refused (`strict`).
 """
 
 from __future__ import annotations

@@ -7,12 +7,13 @@ one line each naming the file, the CSV line, the column and the episode; the imp
 or refuses the log under `--strict`. The tolerances:
 
 - speed against distance: the speed integrated over an episode (trapezoids over the log's samples, m)
-  against the distance it drove (the fall of d_stop, m). A speedometer may read up to 10 % + 4 km/h
-  over the true speed and never under (UN ECE Regulation 39); we allow 10 % under as well, for speeds
-  measured otherwise (GPS, wheel sensors), and `DISTANCE_ERROR` on each end of the distance. km/h read
-  as m/s is 3.6× off, far outside.
-- speed unit: the log's speeds fit the distances only in the other unit, or (read as m/s) exceed what
-  the vehicle can reach: its top speed, with the speedometer's allowance.
+  against the distance it drove (the fall of d_stop, m), both over the steps that are not gaps. A
+  speedometer may read up to 10 % + 4 km/h over the true speed and never under (UN ECE Regulation
+  39); we allow 10 % under as well, for speeds measured otherwise (GPS, wheel sensors), and
+  `DISTANCE_ERROR` on each end of the distance. km/h read as m/s is 3.6× off, far outside.
+- speed unit: the log's speeds miss the distances but fit them in the other unit within the
+  speedometer's 10 %, or (read as m/s) exceed what the vehicle can reach: its top speed, with the
+  speedometer's allowance.
 - time gaps: a step over `GAP_STEPS` of the log's median steps and over the set's step: the import
   interpolates straight across it, inventing the whole stretch.
 - road length: d_stop beyond the scenario's road (the stop line's distance from the route's start), by
@@ -52,10 +53,10 @@ def problems(
     episodes = log.episodes()
     steps = np.concatenate([np.diff(log.values["time"][rows]) for rows in episodes])
     gap_limit = max(GAP_STEPS * float(np.median(steps)), step_length)
-    unit = _unit_problem(log, episodes, scenario, gap_limit, (speed_unit, units))
-    found = [] if unit is None else [unit]
+    wrong_unit = _unit_problem(log, episodes, scenario, gap_limit, (speed_unit, units))
+    found = [] if wrong_unit is None else [wrong_unit]
     for rows in episodes:
-        if unit is None:
+        if wrong_unit is None:
             found += _speed_problems(log, rows, scenario, gap_limit)
         found += _gap_problems(log, rows, gap_limit)
         found += _road_problems(log, rows, scenario)
