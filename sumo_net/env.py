@@ -90,7 +90,7 @@ OBS_LOW = (0.0, -50.0, -50.0, 0.0, 0.0, 0.0)
 OBS_HIGH = (100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP)
 """The observation's bounds, per `OBS_FIELDS` (m/s, m/s², m)."""
 
-INITIAL_SPEEDS = (REST_SPEED, OBS_HIGH[0])
+INITIAL_SPEEDS = (REST_SPEED, OBS_HIGH[0])  # lead: merge with validate's ranges
 """The initial speeds (m/s) a reset takes: from rest's threshold to the observation's bound on v."""
 
 RESET_OPTIONS = ("initial_speed", "scenario", "road", "start_position", "driver", "speed_mode")
