@@ -69,6 +69,21 @@ from sumo_net.env import StopSignEnv
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import atomic_write, write_json
 from sumo_net.progress import progress_bar
+from sumo_net.ranges import (
+    FRACTION,
+    GAMMA,
+    HIDDEN_WIDTH,
+    LEARNING_RATE,
+    LENGTH_M,
+    MEMORY_TRANSITIONS,
+    PEDAL_NOISE,
+    RATE,
+    SEED,
+    START_SPEED_MS,
+    TRAINING_EPISODES,
+    Range,
+    workers_range,
+)
 from sumo_net.scenario import Scenario
 
 EXPLORATION: dict[str, dict[str, float | int]] = {
@@ -174,18 +189,42 @@ class DDPGConfig:
             object.__setattr__(self, "learning_starts", self.memory_size)
         if self.noise_side not in NOISE_SIDES:
             raise InputError(f"DDPG noise_side must be one of {', '.join(NOISE_SIDES)}")
-        if not all(v > 0.0 for v in self.greedy_speeds):
-            raise InputError(
-                f"DDPG greedy_speeds must be positive (m/s), got {list(self.greedy_speeds)}"
-            )
-        if not 0.0 < self.gamma < 1.0:
-            raise InputError(f"DDPG gamma must be in (0, 1), got {self.gamma}")
+        self._check_ranges()
         if not self.batch_size <= self.learning_starts <= self.memory_size:
             raise InputError("DDPG needs batch_size ≤ learning_starts ≤ memory_size")
-        if self.n_step < 1 or self.checkpoint_every < 1 or self.success_streak < 1:
-            raise InputError("DDPG n_step, checkpoint_every and success_streak must be ≥ 1")
-        if not 0.0 <= self.random_starts <= 1.0 or self.start_margin <= 2.0:
-            raise InputError("DDPG random_starts must be in [0, 1] and start_margin above 2 m")
+        if self.n_step < 1:
+            raise InputError(f"DDPG n_step must be ≥ 1, got {self.n_step}")
+        if self.start_margin <= 2.0:
+            raise InputError(f"DDPG start_margin must be above 2 m, got {self.start_margin:g}")
+
+    def _check_ranges(self) -> None:
+        """Every number in its range (`sumo_net.ranges`), when the config is read: `max_episodes = 0`
+        saved an untrained actor as the result."""
+        checks = {
+            "gamma": GAMMA,
+            "actor_lr": LEARNING_RATE,
+            "critic_lr": LEARNING_RATE,
+            "tau": RATE,
+            "noise_decay": RATE,
+            "batch_size": MEMORY_TRANSITIONS,
+            "memory_size": MEMORY_TRANSITIONS,
+            "learning_starts": MEMORY_TRANSITIONS,
+            "noise_std": PEDAL_NOISE,
+            "random_starts": FRACTION,
+            "max_episodes": TRAINING_EPISODES,
+            "success_streak": TRAINING_EPISODES,
+            "checkpoint_every": TRAINING_EPISODES,
+            "patience": Range(0, TRAINING_EPISODES.high, "episodes", integer=True),
+            "start_margin": LENGTH_M,
+            "initial_speed": START_SPEED_MS,
+            "seed": SEED,
+            "torch_threads": workers_range(least=1),
+        }
+        for key, allowed in checks.items():
+            allowed.check(f"DDPG {key}", getattr(self, key))
+        HIDDEN_WIDTH.check_all("DDPG hidden", self.hidden)
+        START_SPEED_MS.check_all("DDPG start_speeds", self.start_speeds)
+        START_SPEED_MS.check_all("DDPG greedy_speeds", self.greedy_speeds)
 
     def greedy_settings(self) -> GreedySettings:
         """What the greedy evaluations need (`agent.greedy`)."""

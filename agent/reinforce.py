@@ -33,6 +33,17 @@ from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
 from sumo_net.pools import make_pool
 from sumo_net.progress import progress_bar
+from sumo_net.ranges import (
+    FRACTION,
+    GAMMA,
+    ITERATION_EPISODES,
+    ITERATIONS,
+    LEARNING_RATE,
+    PEDAL_SIGMA,
+    SEED,
+    START_SPEED_MS,
+    workers_range,
+)
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.trajectory import Trajectory, success
 
@@ -85,6 +96,7 @@ class ReinforceConfig:
     def __post_init__(self) -> None:
         if self.scenario is not None and not isinstance(self.scenario, str):
             object.__setattr__(self, "scenario", tuple(str(road) for road in self.scenario))
+        self._check_ranges()
         if self.distinct_starts == 0:
             return
         repeats, rest = divmod(self.episodes_per_iteration, max(self.distinct_starts, 1))
@@ -93,6 +105,27 @@ class ReinforceConfig:
                 f"reinforce episodes_per_iteration ({self.episodes_per_iteration}) must be a multiple"
                 f" of distinct_starts ({self.distinct_starts}), at least 2 episodes per start"
             )
+
+    def _check_ranges(self) -> None:
+        """Every number in its range (`sumo_net.ranges`), so that a bad one is refused when the config
+        is read, not after the stages before REINFORCE have run."""
+        checks = {
+            "gamma": GAMMA,
+            "learning_rate": LEARNING_RATE,
+            "episodes_per_iteration": ITERATION_EPISODES,
+            "sigma": PEDAL_SIGMA,
+            "max_iterations": ITERATIONS,
+            "window": ITERATIONS,
+            "return_tolerance": FRACTION,
+            "success_target": FRACTION,
+            "seed": SEED,
+            "workers": workers_range(),
+        }
+        for key, allowed in checks.items():
+            allowed.check(key, getattr(self, key))
+        START_SPEED_MS.check_all("initial_speeds", self.initial_speeds)
+        if self.initial_speeds[0] > self.initial_speeds[1]:
+            raise InputError(f"initial_speeds must be [lo, hi] with lo ≤ hi, got {self.initial_speeds}")
 
     def cases(self, iteration: int) -> list[Case]:
         """The episodes of one iteration (see `distinct_starts`), every one with its own seed."""

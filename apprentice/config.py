@@ -11,7 +11,6 @@ then run, so a bad value is one line naming the file, the section and the key.
 from __future__ import annotations
 
 import math
-import os
 import tomllib
 import types
 import typing
@@ -20,9 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import is_safe_name
-
-MAX_WORKERS_PER_CORE = 4
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name
+from sumo_net.ranges import DEMO_EPISODES, ROADS, SEED, START_SPEED_KMH, workers_range
 
 
 @dataclass(frozen=True)
@@ -40,10 +38,8 @@ class RunSection:
 
         Backend(self.backend, self.address)
         if not is_safe_name(self.name):
-            raise ValueError(f"name {self.name!r} must be a plain folder name (letters, digits, . _ -)")
-        most = MAX_WORKERS_PER_CORE * (os.cpu_count() or 1)
-        if not 0 <= self.workers <= most:
-            raise ValueError(f"workers must be between 0 and {most}, got {self.workers}")
+            raise ValueError(f"name {self.name!r} must be a plain folder name ({SAFE_NAME_RULE})")
+        workers_range().check("workers", self.workers)
 
 
 @dataclass(frozen=True)
@@ -64,12 +60,11 @@ class ScenarioSection:
             raise ValueError(f"give one of path, paths and family, not {' and '.join(given)}")
         if not all(self.paths):
             raise ValueError("paths must be scenario folders, not empty strings")
-        if self.family and self.n < 1:
-            raise ValueError(f"family needs n, the number of roads (≥ 1), got n = {self.n}")
-        if not self.family and self.n:
+        if self.family:
+            ROADS.check("n (the number of roads of the family)", self.n)
+        elif self.n:
             raise ValueError("n (and seed) go with family")
-        if self.seed < 0:
-            raise ValueError(f"seed must be non-negative, got {self.seed}")
+        SEED.check("seed", self.seed)
 
 
 @dataclass(frozen=True)
@@ -84,15 +79,14 @@ class DemosSection:
     speeds_kmh: tuple[float, float] = (25.0, 70.0)
 
     def __post_init__(self) -> None:
-        if self.episodes < 1 or not 0 <= self.bad <= self.episodes:
-            raise ValueError(
-                f"need episodes ≥ 1 and 0 ≤ bad ≤ episodes, got {self.episodes}, {self.bad}"
-            )
+        DEMO_EPISODES.check("episodes", self.episodes)
+        if not 0 <= self.bad <= self.episodes:
+            raise ValueError(f"bad must be in [0, episodes = {self.episodes}], got {self.bad}")
+        SEED.check("seed", self.seed)
+        START_SPEED_KMH.check_all("speeds_kmh", self.speeds_kmh)
         low, high = self.speeds_kmh
-        if not 0 < low <= high:
-            raise ValueError(
-                f"speeds_kmh must be [lo, hi] with 0 < lo ≤ hi, got {list(self.speeds_kmh)}"
-            )
+        if low > high:
+            raise ValueError(f"speeds_kmh must be [lo, hi] with lo ≤ hi, got {list(self.speeds_kmh)}")
 
 
 @dataclass(frozen=True)
@@ -115,8 +109,9 @@ class SummarySection:
     speeds_kmh: tuple[float, ...] = (30.0, 50.0, 60.0, 70.0)
 
     def __post_init__(self) -> None:
-        if not self.speeds_kmh or min(self.speeds_kmh) <= 0:
-            raise ValueError(f"speeds_kmh must be positive speeds, got {list(self.speeds_kmh)}")
+        if not self.speeds_kmh:
+            raise ValueError("speeds_kmh must list at least one start speed (km/h)")
+        START_SPEED_KMH.check_all("speeds_kmh", self.speeds_kmh)
 
 
 def section_types() -> dict[str, type]:

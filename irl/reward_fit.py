@@ -30,6 +30,7 @@ from irl.reward_features import (
 )
 from sumo_net.errors import InputError
 from sumo_net.pools import make_pool
+from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
 
 PIN_WIDTH = 0.25
 """A weight whose 5–95 % bootstrap interval is wider than this is not pinned by the data."""
@@ -61,8 +62,8 @@ class GirlSettings:
                 raise InputError(
                     f"{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}"
                 )
-        if self.bootstrap < 0:
-            raise InputError(f"bootstrap must be ≥ 0 resamples, got {self.bootstrap}")
+        BOOTSTRAP_RESAMPLES.check("bootstrap", self.bootstrap)
+        SEED.check("seed", self.seed)
         if self.bootstrap_mode == "full" and self.source != "demos":
             raise InputError(
                 "bootstrap_mode full refits θ_E on resampled demonstrations: use --source demos"

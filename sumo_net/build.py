@@ -23,6 +23,7 @@ from pathlib import Path
 from sumo_net.backend import sumo_binary
 from sumo_net.dynamics import VTYPE_ATTRIBUTES, VTYPE_KEYS, VehicleParams
 from sumo_net.errors import InputError
+from sumo_net.ranges import LENGTH_M, LIMIT_KMH, kmh
 from sumo_net.scenario import (
     CRAWL_SPEED,
     EGO_ID,
@@ -72,12 +73,9 @@ class RoadLayout:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
 
     def __post_init__(self) -> None:
-        lengths = {"--approach": self.approach, "--after": self.after}
-        for flag, value in lengths.items():
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"{flag} {value:g}: must be a positive, finite distance (m)")
-        if not (math.isfinite(self.cross_limit) and self.cross_limit > 0):
-            raise InputError(f"--cross-limit {self.cross_limit * 3.6:g}: must be a positive speed")
+        LENGTH_M.check("--approach (m)", self.approach)
+        LENGTH_M.check("--after (m)", self.after)
+        LIMIT_KMH.check("--cross-limit (km/h)", kmh(self.cross_limit))
         if not self.limits or self.limits[0][0] != 0.0:
             raise InputError("the first --limit must start at position 0")
         positions = [p for p, _ in self.limits]
@@ -91,8 +89,7 @@ class RoadLayout:
             raise InputError(
                 f"a --limit change cannot sit on the stop junction (within {STOP_CLEARANCE:g} m)"
             )
-        if any(not (s > 0 and math.isfinite(s)) for _, s in self.limits):
-            raise InputError("speed limits must be positive")
+        LIMIT_KMH.check_all("--limit (km/h)", [kmh(speed) for _, speed in self.limits])
         if self.stop_type not in STOP_TYPES:
             raise InputError("stop_type must be priority_stop or allway_stop")
 

@@ -36,6 +36,7 @@ import numpy as np
 from sumo_net.build import STOP_CLEARANCE, STOP_TYPES, RoadLayout
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
+from sumo_net.ranges import LENGTH_M, LIMIT_KMH, ROADS, SEED, Range
 
 DECIMALS = 2
 """A value drawn from a range is rounded to this many decimals of its unit (0.01 m, 0.01 km/h), and
@@ -47,6 +48,9 @@ SIGNIFICANT = 6
 TOP_KEYS = ("description", "approach_m", "after_m", "stop_type", "cross_limit_kmh", "vehicle", "profile")
 PROFILE_KEYS = ("name", "limits_kmh", "changes_at_m")
 VEHICLE_KEYS = tuple(f.name for f in fields(VehicleParams))
+
+POSITIVE = Range(0.0, math.inf, open_low=True)
+"""What a vehicle parameter drawn here must be (its own range is `VehicleParams`'s to check)."""
 
 
 @dataclass(frozen=True)
@@ -110,10 +114,10 @@ class FamilySpec:
 
     def sample(self, n: int, seed: int) -> list[SampledRoad]:
         """`n` roads, road i drawn from `np.random.default_rng([seed, i])`."""
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise InputError(f"{self.path}: the number of roads must be a positive integer, got {n!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InputError(f"{self.path}: the seed must be a non-negative integer, got {seed!r}")
+        for name, value, allowed in (("the number of roads", n, ROADS), ("the seed", seed, SEED)):
+            problem = allowed.problem(value)
+            if problem:
+                raise InputError(f"{self.path}: {name} {problem}")
         return [self._road(np.random.default_rng([seed, i])) for i in range(n)]
 
     def _road(self, rng: np.random.Generator) -> SampledRoad:
@@ -166,8 +170,9 @@ class _Checker:
             self.fail(key, f"expected a finite number, got {value!r}")
         return float(value)
 
-    def draw(self, key: str, value: Any) -> Draw:
-        """A positive number, `[low, high]` with 0 < low ≤ high, or `{choices = [...]}` of those."""
+    def draw(self, key: str, value: Any, allowed: Range = POSITIVE) -> Draw:
+        """A number, `[low, high]` with low ≤ high, or `{choices = [...]}` of those, every value that
+        can be drawn in `allowed` (`sumo_net.ranges`: lengths, limits; any positive number else)."""
         if isinstance(value, list):
             if len(value) != 2:
                 self.fail(key, f"a range is [low, high], got {value!r}")
@@ -187,8 +192,10 @@ class _Checker:
             draw = Draw(fixed, fixed)
         else:
             self.fail(key, f"expected a number, [low, high] or {{choices = [...]}}, got {value!r}")
-        if draw.low <= 0:
-            self.fail(key, f"must be positive, got {draw.low:g}")
+        for end in (draw.low, draw.high):
+            problem = allowed.problem(end)
+            if problem:
+                self.fail(key, problem)
         return draw
 
     def stop_types(self, value: Any) -> tuple[str, ...]:
@@ -216,8 +223,10 @@ class _Checker:
                 f"needs one position per change: {len(limits) - 1} for {len(limits)} limits, "
                 f"got {len(changes)}",
             )
-        draws = tuple(self.draw(f"{where} limits_kmh[{i}]", v) for i, v in enumerate(limits))
-        positions = tuple(self.draw(f"{where} changes_at_m[{i}]", v) for i, v in enumerate(changes))
+        draws = tuple(self.draw(f"{where} limits_kmh[{i}]", v, LIMIT_KMH) for i, v in enumerate(limits))
+        positions = tuple(
+            self.draw(f"{where} changes_at_m[{i}]", v, LENGTH_M) for i, v in enumerate(changes)
+        )
         self.positions(where, positions, approach)
         return LimitProfile(name, draws, positions)
 
@@ -249,7 +258,7 @@ def _load(path: Path) -> FamilySpec:
     check.keys("the family file", data, TOP_KEYS, ("approach_m", "after_m", "profile"))
     if not isinstance(data.get("description", ""), str):
         check.fail("description", "expected a string")
-    approach = check.draw("approach_m", data["approach_m"])
+    approach = check.draw("approach_m", data["approach_m"], LENGTH_M)
     profiles = data["profile"]
     if not isinstance(profiles, list) or not profiles or not all(isinstance(t, dict) for t in profiles):
         check.fail("profile", "expected one or more [[profile]] tables")
@@ -259,9 +268,9 @@ def _load(path: Path) -> FamilySpec:
         path=path,
         text=text,
         approach_m=approach,
-        after_m=check.draw("after_m", data["after_m"]),
+        after_m=check.draw("after_m", data["after_m"], LENGTH_M),
         stop_types=check.stop_types(data.get("stop_type", "priority_stop")),
-        cross_limit_kmh=check.draw("cross_limit_kmh", data.get("cross_limit_kmh", 50.0)),
+        cross_limit_kmh=check.draw("cross_limit_kmh", data.get("cross_limit_kmh", 50.0), LIMIT_KMH),
         vehicle=tuple((k, check.draw(f"[vehicle] {k}", v)) for k, v in sorted(vehicle.items())),
         profiles=tuple(check.profile(i, t, approach) for i, t in enumerate(profiles, start=1)),
     )

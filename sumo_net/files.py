@@ -19,9 +19,16 @@ from sumo_net.errors import InputError
 
 PARTIAL_SUFFIX = ".partial"
 
-SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+MAX_NAME_CHARS = 100
+"""The longest name from an input that becomes part of a file name: file systems allow 255 bytes,
+and a name gets prefixes and suffixes (a policy's, `.fcd.xml`, a temporary file's)."""
+
+SAFE_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9._-]{{0,{MAX_NAME_CHARS - 1}}}")
 """A name from an input that becomes a file or folder name: one path component, no '/', no '..',
-no leading dot or dash."""
+no leading dot or dash, at most `MAX_NAME_CHARS` characters."""
+
+SAFE_NAME_RULE = f"letters, digits, . _ -; at most {MAX_NAME_CHARS} characters"
+"""`SAFE_NAME` in words, for the message that refuses a name."""
 
 
 def is_safe_name(name: object) -> bool:

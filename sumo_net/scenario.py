@@ -22,6 +22,7 @@ import sumolib
 
 from sumo_net.dynamics import VTYPE_ATTRIBUTES, VTYPE_KEYS, VehicleParams
 from sumo_net.errors import InputError
+from sumo_net.ranges import LIMIT_KMH, TIME_LIMIT_S, kmh
 
 EGO_ID = "ego"
 """The id of the ego vehicle in every scenario's route file."""
@@ -361,6 +362,32 @@ def _walk_route(net_path: Path, net: sumolib.net.Net, edges: list[str]):
     return limits, stop, position, tuple(lanes)
 
 
+def _check_limits(net_file: Path, limits: tuple[LimitSegment, ...]) -> None:
+    """Every limit along the route in `LIMIT_KMH`: outside it, the observation's v_lim leaves the
+    env's observation space (or no car could drive the road)."""
+    for segment in limits:
+        if LIMIT_KMH.problem(kmh(segment.speed)):
+            raise ScenarioError(
+                net_file,
+                f"the ego's route has a limit of {kmh(segment.speed):g} km/h from "
+                f"{segment.start:.1f} m: a limit must be {LIMIT_KMH.describe()}",
+            )
+
+
+def _time_limit(sumocfg: Path, end: str | None, route_length: float) -> float:
+    """The episode time limit (s): the sumocfg's `<time><end>` or route length / CRAWL_SPEED + 30 s,
+    in `TIME_LIMIT_S` (a road of 1e9 m gave 4e8 s: an evaluation that never ended)."""
+    if end is None:
+        time_limit = route_length / CRAWL_SPEED + 30.0
+        where = f"the route of {route_length:g} m gives a time limit (at {CRAWL_SPEED:g} m/s) of"
+    else:
+        time_limit = _number(sumocfg, "<time>", "end", end)
+        where = "<time> end ="
+    if TIME_LIMIT_S.problem(time_limit):
+        raise ScenarioError(sumocfg, f"{where} {time_limit:g} s: must be {TIME_LIMIT_S.describe()}")
+    return time_limit
+
+
 def _load(path: Path) -> Scenario:
     sumocfg = find_sumocfg(path)
     folder = sumocfg.parent
@@ -379,11 +406,8 @@ def _load(path: Path) -> Scenario:
     vehicle = _vehicle_params(route_path, vtype)
     net = _read_net(net_file, net_root)
     limits, stop, route_length, lanes = _walk_route(net_file, net, edges)
-    end = _config_value(config, "time", "end")
-    if end is None:
-        time_limit = route_length / CRAWL_SPEED + 30.0
-    else:
-        time_limit = _number(sumocfg, "<time>", "end", end)
+    _check_limits(net_file, limits)
+    time_limit = _time_limit(sumocfg, _config_value(config, "time", "end"), route_length)
     return Scenario(
         folder=folder,
         sumocfg=sumocfg,

@@ -106,7 +106,7 @@ BAD_SPECS = {
     "wrong type in a list": (_bad("limits_kmh = [50]", 'limits_kmh = ["50"]'), "limits_kmh[0]"),
     "min > max": (_bad("[120, 160]", "[160, 120]"), "approach_m: impossible range"),
     "a range of three": (_bad("[120, 160]", "[120, 140, 160]"), "approach_m"),
-    "negative length": (_bad("after_m = 40", "after_m = -5"), "after_m: must be positive"),
+    "negative length": (_bad("after_m = 40", "after_m = -5"), "after_m: must be in (0, 10000] m"),
     "non-positive limit": (_bad("limits_kmh = [50]", "limits_kmh = [0]"), "limits_kmh[0]"),
     "empty choices": (_bad("{choices = [30, 40]}", "{choices = []}"), "limits_kmh[1]"),
     "change beyond the stop": (_bad("[[50, 90]]", "[[50, 130]]"), "changes_at_m[0]: can reach 130"),

@@ -6,7 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from apprentice.cli.flag_types import in_range, workers
 from sumo_net.errors import InputError
+from sumo_net.ranges import DEMO_EPISODES, SEED, START_SPEED_KMH
 
 
 def parse_speeds(spec: str) -> tuple[float, float]:
@@ -17,8 +19,10 @@ def parse_speeds(spec: str) -> tuple[float, float]:
         raise InputError(f"--speeds {spec!r}: expected KMH or LO:HI in km/h") from None
     if len(parts) == 1:
         parts *= 2
-    if len(parts) != 2 or not 0 < parts[0] <= parts[1]:
-        raise InputError(f"--speeds {spec!r}: expected KMH or LO:HI with 0 < LO ≤ HI (km/h)")
+    if len(parts) != 2 or not parts[0] <= parts[1]:
+        raise InputError(f"--speeds {spec!r}: expected KMH or LO:HI with LO ≤ HI (km/h)")
+    START_SPEED_KMH.check(f"--speeds {spec!r}", parts[0])
+    START_SPEED_KMH.check(f"--speeds {spec!r}", parts[1])
     return parts[0], parts[1]
 
 
@@ -62,11 +66,12 @@ def add_commands(demos_commands) -> None:
     gen = demos_commands.add_parser("generate", help="SUMO-expert demonstrations in a driving style")
     gen.add_argument("--scenario", type=Path, help="scenario folder (default: the shipped road)")
     gen.add_argument("--style", default="normal", help="a style_<name> vType of the scenario")
-    gen.add_argument("--episodes", type=int, default=150, help="episodes in all (the paper: 150)")
+    episodes = in_range(DEMO_EPISODES)
+    gen.add_argument("--episodes", type=episodes, default=150, help="episodes in all (the paper: 150)")
     gen.add_argument("--bad", type=int, default=30, help="of which deliberately bad (the paper: 30)")
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=in_range(SEED), default=0)
     gen.add_argument("--speeds", default="25:70", help="initial speeds, KMH or LO:HI km/h")
-    gen.add_argument("--workers", type=int, default=2, help="worker processes")
+    gen.add_argument("--workers", type=workers(), default=2, help="worker processes")
     gen.add_argument("--out", type=Path, required=True, help="demonstration CSV to write")
     gen.add_argument("--append", action="store_true", help="add to --out instead of replacing it")
     gen.set_defaults(run=_generate)

@@ -9,10 +9,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from apprentice.cli.flag_types import in_range
 from irl.demos.dataset import demo_meta
 from irl.demos.keyboard import KEY_HELP, KMH, Session, Terminal, check_appendable, drive_session
 from sumo_net.env import DEFAULT_INITIAL_SPEED, DEFAULT_SCENARIO, REST_SPEED, StopSignEnv
 from sumo_net.errors import InputError
+from sumo_net.ranges import SEED
 
 
 def check_flags(args: argparse.Namespace) -> None:
@@ -65,7 +67,9 @@ def add_command(subparsers: Any) -> argparse.ArgumentParser:
         help="label every episode so (default: by the success rule: good when a success, else bad, "
         "the failed parts in bad_kind)",
     )  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (then +1 each)")
+    parser.add_argument(
+        "--seed", type=in_range(SEED), default=0, help="seed of the first episode (then +1 each)"
+    )
     # hidden: a multiple of real time, so that tests drive faster than a person
     parser.add_argument("--rate", type=float, default=1.0, help=argparse.SUPPRESS)
     parser.set_defaults(run=run)

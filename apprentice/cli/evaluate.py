@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from apprentice.cli.backend_options import add_backend_options, chosen_backend
+from apprentice.cli.flag_types import workers as workers_flag
 from sumo_net.errors import InputError
 from sumo_net.pools import use_backend
 
@@ -49,8 +50,6 @@ def run_evaluation(
     if not run.path("girl.json").is_file():
         print(f"note: {run.path('girl.json')} is absent: returns are left empty", file=sys.stderr)
     workers = run.workers if workers is None else workers
-    if workers < 0:
-        raise InputError(f"--workers must be ≥ 0, got {workers}")
     out = out if out is not None else run.path(EVALUATION_DIR)
     names_text = ", ".join(p.name for p in policies)
     print(f"evaluating {names_text} on {len(batch.cases)} cases of {batch.path} ({workers} workers)")
@@ -151,7 +150,9 @@ def add_commands(commands) -> None:
     )
     evaluate.add_argument("--batch", type=Path, help=batch_help)
     evaluate.add_argument("--out", type=Path, help="output folder (default RUN/evaluation)")
-    evaluate.add_argument("--workers", type=int, help="worker processes (default: the run's config)")
+    evaluate.add_argument(
+        "--workers", type=workers_flag(), help="worker processes (default: the run's config)"
+    )
     evaluate.add_argument(
         "--full",
         action="store_true",
@@ -165,7 +166,9 @@ def add_commands(commands) -> None:
     report.add_argument("--run", dest="run_dir", type=Path, required=True, help="run folder")
     report.add_argument("--out", type=Path, help="report folder (default RUN/report)")
     report.add_argument("--evaluation", type=Path, help="evaluation folder (default RUN/evaluation)")
-    report.add_argument("--workers", type=int, help="worker processes, when it must evaluate first")
+    report.add_argument(
+        "--workers", type=workers_flag(), help="worker processes, when it must evaluate first"
+    )
     report.set_defaults(run=_report)
 
     replay_ = commands.add_parser("replay", help="one case again: SUMO FCD trajectory and a plot")

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from apprentice.cli.flag_types import in_range, workers
 from irl.reward_features import FEATURE_SETS
 from sumo_net.files import write_json
+from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
 
 
 def _policy(args: argparse.Namespace) -> None:
@@ -52,7 +54,7 @@ def add_commands(irl_commands) -> None:
         default="good",
         help="episodes to fit on (default good: the fit on all fails the stop check, see README)",
     )
-    policy.add_argument("--workers", type=int, default=2)
+    policy.add_argument("--workers", type=workers(), default=2)
     policy.set_defaults(run=_policy)
 
     fit = irl_commands.add_parser("fit", help="recover the reward weights ω with GIRL")
@@ -72,14 +74,17 @@ def add_commands(irl_commands) -> None:
         "the recorded demonstrations (the paper's batch setting, off-policy for a SUMO driver)",
     )
     fit.add_argument("--estimator", choices=["gpomdp", "reinforce"], default="gpomdp")
-    fit.add_argument("--bootstrap", type=int, default=100, help="bootstrap resamples over episodes")
+    fit.add_argument(
+        "--bootstrap", type=in_range(BOOTSTRAP_RESAMPLES), default=100,
+        help="bootstrap resamples over episodes",
+    )  # fmt: skip
     fit.add_argument(
         "--bootstrap-mode",
         choices=["fixed", "full"],
         default="fixed",
         help="fixed: θ_E held at its fit; full: θ_E refitted on each resample (slower, wider, honest)",
     )
-    fit.add_argument("--seed", type=int, default=0)
-    fit.add_argument("--workers", type=int, default=2)
+    fit.add_argument("--seed", type=in_range(SEED), default=0)
+    fit.add_argument("--workers", type=workers(), default=2)
     fit.add_argument("--out", type=Path, required=True, help="girl.json to write")
     fit.set_defaults(run=_fit)

@@ -7,7 +7,9 @@ import argparse
 import json
 from pathlib import Path
 
+from apprentice.cli.flag_types import in_range, workers
 from sumo_net.errors import InputError
+from sumo_net.ranges import ROADS, SEED
 
 
 def _scenario_build(args: argparse.Namespace) -> None:
@@ -86,8 +88,6 @@ def _scenario_sample(args: argparse.Namespace) -> None:
     from sumo_net.family_folder import MANIFEST, write_family
     from sumo_net.road_cache import DEFAULT_CACHE
 
-    if args.workers < 1:
-        raise InputError(f"scenario sample: --workers must be at least 1, got {args.workers}")
     spec = FamilySpec.load(args.family)
     cache = args.cache or DEFAULT_CACHE
     manifest = write_family(
@@ -130,13 +130,13 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
         "sample", help="build N scenario folders drawn from a road family file (cached builds)"
     )
     sample.add_argument("family", type=Path, help="the family spec (TOML; see README)")
-    sample.add_argument("--n", type=int, required=True, help="number of roads")
-    sample.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    sample.add_argument("--n", type=in_range(ROADS), required=True, help="number of roads")
+    sample.add_argument("--seed", type=in_range(SEED), default=0, help="sampling seed (default 0)")
     sample.add_argument("--out", type=Path, required=True, help="the family folder to write")
     sample.add_argument(
         "--cache", type=Path,
         help="built-road cache (default $XDG_CACHE_HOME or ~/.cache, then apprentice-drive/roads)",
     )  # fmt: skip
-    sample.add_argument("--workers", type=int, default=2, help="parallel netconvert builds")
+    sample.add_argument("--workers", type=workers(1), default=2, help="parallel netconvert builds")
     sample.add_argument("--force", action="store_true", help="replace OUT if it holds a family")
     sample.set_defaults(run=_scenario_sample)

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from apprentice.cli.backend_options import add_backend_options, chosen_backend
-from sumo_net.errors import InputError
+from apprentice.cli.flag_types import workers
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -25,8 +25,6 @@ def _sweep(args: argparse.Namespace) -> int:
     section = {"backend": sweep.backend.name, "address": sweep.backend.address}
     sweep = dataclasses.replace(sweep, backend=chosen_backend(args, section))
     if args.parallel is not None:
-        if args.parallel < 1:
-            raise InputError(f"--parallel must be ≥ 1, got {args.parallel}")
         sweep = dataclasses.replace(sweep, parallel=args.parallel)
     out = args.out if args.out is not None else Path("runs") / sweep.name
     print(f"sweep {sweep.name}: {len(sweep.trials)} trials into {out} ({sweep.backend.name})")
@@ -45,6 +43,6 @@ def add_command(commands: argparse._SubParsersAction) -> None:
     sweep = commands.add_parser("sweep", help="a grid of whole pipelines, compared in one report")
     sweep.add_argument("sweep", type=Path, help="sweep TOML (e.g. configs/sweeps/seeds_styles.toml)")
     sweep.add_argument("--out", type=Path, help="sweep folder (default runs/<sweep name>)")
-    sweep.add_argument("--parallel", type=int, help="trials at once (default: the file's)")
+    sweep.add_argument("--parallel", type=workers(1), help="trials at once (default: the file's)")
     add_backend_options(sweep)
     sweep.set_defaults(run=_sweep)

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 
 from apprentice.cli.backend_options import add_backend_options, chosen_backend
+from apprentice.cli.flag_types import in_range, workers
+from sumo_net.ranges import SEED
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -66,6 +68,6 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
     check_al.add_argument(
         "--ddpg-episodes", type=int, help="behaviour round trip: DDPG's episodes at most (default 300)"
     )
-    check_al.add_argument("--seed", type=int, default=0)
-    check_al.add_argument("--workers", type=int, default=2)
+    check_al.add_argument("--seed", type=in_range(SEED), default=0)
+    check_al.add_argument("--workers", type=workers(), default=2)
     check_al.set_defaults(run=_validate)

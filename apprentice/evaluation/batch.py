@@ -18,10 +18,8 @@ from typing import Any
 from apprentice.pipeline import CONFIGS
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import is_safe_name
-
-KMH = 1.0 / 3.6
-"""m/s per km/h: batch files and tables speak km/h, everything inside m/s."""
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name
+from sumo_net.ranges import KMH, LENGTH_M, LIMIT_KMH, SEED, START_SPEED_KMH, Range
 
 DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
 
@@ -119,9 +117,7 @@ def load_batch(path: str | Path) -> Batch:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"{path}: malformed TOML ({error})") from None
     _check_keys(path, "the batch file", data, _TOP_KEYS)
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"{path}: seed must be a non-negative integer, got {seed!r}")
+    seed = _value(path, "the batch file", "seed", data.get("seed", 0), SEED)
     name = data.get("name", path.stem)
     if not isinstance(name, str):
         raise InputError(f"{path}: name must be a string, got {name!r}")
@@ -150,19 +146,17 @@ def _check_keys(path: Path, where: str, table: Mapping[str, Any], known: Sequenc
     check_known_keys(table, known, f"key(s) in {where}", str(path))
 
 
-def _positive(path: Path, where: str, key: str, value: Any) -> float:
-    """A positive finite number, or an InputError naming the entry."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not (0 < value < math.inf):
-        raise InputError(f"{path}: {where}: {key} must be a positive number, got {value!r}")
-    return float(value)
+def _value(path: Path, where: str, key: str, value: Any, allowed: Range) -> Any:
+    """`value` if it lies in `allowed` (`sumo_net.ranges`), else an InputError naming the entry."""
+    problem = allowed.problem(value)
+    if problem:
+        raise InputError(f"{path}: {where}: {key} {problem}")
+    return value
 
 
 def _speed(path: Path, where: str, key: str, value: Any) -> float:
     """An initial speed in km/h, checked, as m/s."""
-    kmh = _positive(path, where, key, value)
-    if not 1.0 <= kmh <= 150.0:
-        raise InputError(f"{path}: {where}: {key} {kmh:g} km/h is outside 1–150 km/h")
-    return kmh * KMH
+    return float(_value(path, where, key, value, START_SPEED_KMH)) * KMH
 
 
 def _family(path: Path, where: str, value: Any, default: str | None) -> str:
@@ -188,13 +182,15 @@ def _limits(path: Path, where: str, value: Any) -> tuple[tuple[float, float], ..
         raise InputError(
             f"{path}: {where}: limits must be [[position m, limit km/h], ...], e.g. [[0, 60], [150, 40]]"
         )
+    for _, kmh in pairs:
+        _value(path, where, "limits", kmh, LIMIT_KMH)
     return tuple((float(p), float(kmh) * KMH) for p, kmh in pairs)
 
 
 def _road(path: Path, where: str, table: Mapping[str, Any], approach: Any) -> RoadSpec:
     road = RoadSpec(
-        approach=_positive(path, where, "approach_m", approach),
-        after=_positive(path, where, "after_m", table.get("after_m", 100.0)),
+        approach=float(_value(path, where, "approach_m", approach, LENGTH_M)),
+        after=float(_value(path, where, "after_m", table.get("after_m", 100.0), LENGTH_M)),
         limits=_limits(path, where, table.get("limits", [[0, 60]])),
         stop_type=table.get("stop_type", "priority_stop"),
     )
@@ -256,7 +252,7 @@ def _case_id(path: Path, where: str, case_id: Any) -> str:
     """A case id, which names the case's files (replays, trajectories): a safe file name."""
     if not is_safe_name(case_id):
         raise InputError(
-            f"{path}: {where}: case id {case_id!r} must be a plain file name (letters, digits, . _ -)"
+            f"{path}: {where}: case id {case_id!r} must be a plain file name ({SAFE_NAME_RULE})"
         )
     return case_id
 

@@ -27,8 +27,9 @@ from typing import Any
 
 from apprentice.config import config_from_dict, config_keys, section_types
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import is_safe_name
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name
 from sumo_net.pools import Backend
+from sumo_net.ranges import workers_range
 
 SWEEP_KEYS = ("name", "base", "batch", "parallel", "backend", "address")
 ALL_SECTIONS = "*"
@@ -64,7 +65,7 @@ class Sweep:
 
 def load_sweep(path: str | Path) -> Sweep:
     """The sweep file at `path` and its trials, every trial's config checked as `load_config` would."""
-    from apprentice.evaluation.batch import DEFAULT_BATCH
+    from apprentice.evaluation.batch import DEFAULT_BATCH, load_batch
     from apprentice.pipeline import DEFAULT_CONFIG
 
     path = Path(path)
@@ -75,15 +76,15 @@ def load_sweep(path: str | Path) -> Sweep:
     name = settings.get("name", path.stem)
     parallel = settings.get("parallel", 2)
     if not is_safe_name(name):
-        raise InputError(f"{path}: [sweep] name {name!r} must be a plain folder name")
-    if not isinstance(parallel, int) or isinstance(parallel, bool) or parallel < 1:
-        raise InputError(f"{path}: [sweep] parallel must be an integer ≥ 1, got {parallel!r}")
+        raise InputError(f"{path}: [sweep] name {name!r} must be a plain folder name ({SAFE_NAME_RULE})")
+    workers_range(least=1).check(f"{path}: [sweep] parallel", parallel)
     try:
         backend = Backend(settings.get("backend", "local"), settings.get("address", ""))
     except InputError as error:
         raise InputError(f"{path}: [sweep] {error}") from None
     base = _relative(path, settings.get("base", ""), DEFAULT_CONFIG)
     batch = _relative(path, settings.get("batch", ""), DEFAULT_BATCH)
+    load_batch(batch)  # every file the sweep names is checked before a trial runs, not at its evaluate
     grid = _check_grid(path, _flat(given.get("grid", {})))
     base_config = _read_toml(base, "config file")
     trials = [_trial(path, base_config, grid, point) for point in itertools.product(*grid.values())]

@@ -47,11 +47,11 @@ def test_paths_and_a_family_resolve_to_scenario_folders(tmp_path, small_family):
     ("scenario", "expected"),
     [
         ('path = "a"\nfamily = "b.toml"\nn = 2', "not path and family"),
-        ('family = "b.toml"', "family needs n"),
+        ('family = "b.toml"', "n (the number of roads of the family): must be an integer in [1, 1000]"),
         ("n = 3", "n (and seed) go with family"),
         ('paths = "a"', "paths = 'a': expected a list"),
         ('paths = [""]', "not empty strings"),
-        ('family = "b.toml"\nn = 2\nseed = -1', "seed must be non-negative"),
+        ('family = "b.toml"\nn = 2\nseed = -1', "seed: must be an integer in [0, 2147483647], got -1"),
         ('famly = "b.toml"', "unknown key(s) in [scenario]: 'famly'"),
     ],
 )

@@ -50,7 +50,7 @@ def test_a_family_is_built_checked_and_reused_from_the_cache(tmp_path, small_fam
     assert (out / "road-001" / "road.net.xml").is_file()
 
     edges = out / "road-000" / "road.edg.xml"  # a copy: editing it leaves the cache alone
-    edges.write_text(edges.read_text().replace('speed="', 'speed="1', 1))
+    edges.write_text(edges.read_text().replace('speed="', 'speed="0', 1))  # same limit, other text
     assert main(["scenario", "build", "--from", str(out / "road-000")]) == 0
     assert _cache_state(cache) == built
 
@@ -79,7 +79,7 @@ def test_bad_flags_and_destinations_are_one_line_exit_2(tmp_path, capsys, small_
     theirs.mkdir()
     (theirs / "notes.txt").write_text("mine")
     cases = [
-        (["--n", "0", "--out", str(tmp_path / "a")], "number of roads"),
+        (["--n", "0", "--out", str(tmp_path / "a")], "--n"),
         (["--n", "2", "--seed", "-1", "--out", str(tmp_path / "b")], "seed"),
         (["--n", "2", "--workers", "0", "--out", str(tmp_path / "c")], "--workers"),
         (["--n", "2", "--out", str(theirs), "--force"], "not a family folder"),
