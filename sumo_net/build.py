@@ -73,9 +73,9 @@ class RoadLayout:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
 
     def __post_init__(self) -> None:
-        LENGTH_M.check("--approach (m)", self.approach)
-        LENGTH_M.check("--after (m)", self.after)
-        LIMIT_KMH.check("--cross-limit (km/h)", kmh(self.cross_limit))
+        LENGTH_M.check("--approach", self.approach)
+        LENGTH_M.check("--after", self.after)
+        LIMIT_KMH.check("--cross-limit", kmh(self.cross_limit))
         if not self.limits or self.limits[0][0] != 0.0:
             raise InputError("the first --limit must start at position 0")
         positions = [p for p, _ in self.limits]
@@ -89,7 +89,7 @@ class RoadLayout:
             raise InputError(
                 f"a --limit change cannot sit on the stop junction (within {STOP_CLEARANCE:g} m)"
             )
-        LIMIT_KMH.check_all("--limit (km/h)", [kmh(speed) for _, speed in self.limits])
+        LIMIT_KMH.check_all("--limit", [kmh(speed) for _, speed in self.limits])
         if self.stop_type not in STOP_TYPES:
             raise InputError("stop_type must be priority_stop or allway_stop")
 

@@ -22,7 +22,7 @@ import sumolib
 
 from sumo_net.dynamics import VTYPE_ATTRIBUTES, VTYPE_KEYS, VehicleParams
 from sumo_net.errors import InputError
-from sumo_net.ranges import LIMIT_KMH, TIME_LIMIT_S, kmh
+from sumo_net.ranges import LENGTH_M, LIMIT_KMH, TIME_LIMIT_S, kmh
 
 EGO_ID = "ego"
 """The id of the ego vehicle in every scenario's route file."""
@@ -216,11 +216,16 @@ def _number(path: Path, owner: str, key: str, text: str) -> float:
 
 def _check_net(path: Path, root: ET.Element) -> None:
     """Fail, naming the lane or connection, on what sumolib would crash on or accept silently: a lane
-    speed (m/s) or length (m) that is not a positive number, a connection to an edge not in the net."""
+    speed (m/s) or length (m) that is not a positive number, a lane longer than `LENGTH_M` (its time
+    limit would run away), a connection to an edge not in the net."""
     edges = {edge.get("id") for edge in root.iter("edge")}
     for lane in root.iter("lane"):
-        for key in ("speed", "length"):
-            _number(path, f"lane {lane.get('id')!r}", key, lane.get(key, ""))
+        owner = f"lane {lane.get('id')!r}"
+        _number(path, owner, "speed", lane.get("speed", ""))
+        if LENGTH_M.problem(_number(path, owner, "length", lane.get("length", ""))):
+            raise ScenarioError(
+                path, f"{owner} length={lane.get('length')!r}: a lane must be {LENGTH_M.describe()}"
+            )
     for connection in root.iter("connection"):
         for end in ("from", "to"):
             if connection.get(end) not in edges:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from apprentice.cli.backend_options import add_backend_options, chosen_backend
 from apprentice.cli.flag_types import in_range, workers
-from sumo_net.ranges import SEED
+from sumo_net.ranges import DEMO_EPISODES, ITERATIONS, SEED, TRAINING_EPISODES
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -55,18 +55,25 @@ def add_commands(commands: argparse._SubParsersAction) -> None:
         "--out", type=Path, default=Path("runs/validate"), help="folder for the tables"
     )
     check_al.add_argument(
-        "--iterations", type=int, default=60, help="behaviour round trip: REINFORCE iterations at most"
+        "--iterations",
+        type=in_range(ITERATIONS),
+        default=60,
+        help="behaviour round trip: REINFORCE iterations at most",
     )
     check_al.add_argument(
         "--round-trip-iterations",
-        type=int,
+        type=in_range(ITERATIONS),
         help="reward round trip: REINFORCE iterations, all run (default 300)",
     )
     check_al.add_argument(
-        "--samples", type=int, help="reward round trip: episodes GIRL gets (default 5000)"
+        "--samples",
+        type=in_range(DEMO_EPISODES),
+        help="reward round trip: episodes GIRL gets (default 5000)",
     )
     check_al.add_argument(
-        "--ddpg-episodes", type=int, help="behaviour round trip: DDPG's episodes at most (default 300)"
+        "--ddpg-episodes",
+        type=in_range(TRAINING_EPISODES),
+        help="behaviour round trip: DDPG's episodes at most (default 300)",
     )
     check_al.add_argument("--seed", type=in_range(SEED), default=0)
     check_al.add_argument("--workers", type=workers(), default=2)

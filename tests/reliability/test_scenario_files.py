@@ -59,11 +59,11 @@ def test_hand_edited_nets_name_the_problem(tmp_path, edit):
 
 
 BAD_LAYOUTS = {
-    "approach inf": (["--approach", "inf"], "--approach inf"),
-    "approach NaN": (["--approach", "nan"], "--approach nan"),
-    "approach 0": (["--approach", "0"], "--approach 0"),
-    "after negative": (["--after", "-5"], "--after -5"),
-    "cross limit inf": (["--cross-limit", "inf"], "--cross-limit inf"),
+    "approach inf": (["--approach", "inf"], "--approach: must be in (0, 10000] m, got inf"),
+    "approach NaN": (["--approach", "nan"], "--approach: must be in (0, 10000] m, got nan"),
+    "approach 0": (["--approach", "0"], "--approach: must be in (0, 10000] m, got 0"),
+    "after negative": (["--after", "-5"], "--after: must be in (0, 10000] m, got -5"),
+    "cross limit inf": (["--cross-limit", "inf"], "--cross-limit: must be in [5, 200] km/h, got inf"),
     "limit position NaN": (["--limit", "0:60", "--limit", "nan:40"], "--limit positions"),
 }
 
