@@ -5,7 +5,8 @@ A config is the defaults (`DEFAULTS`) with the file's values over them. Each sec
 dataclass that uses it: the section's own dataclass here (`RunSection`, `DemosSection`, ...), GIRL's
 `irl.reward_fit.GirlSettings`, and the learners' `ReinforceConfig` and `DDPGConfig`. A value must have
 its field's type exactly (no silent "150" → 150 or 10.7 → 10, no NaN), and the dataclass's own checks
-then run, so a bad value is one line naming the file, the section and the key.
+then run (each number against its quantity's range in `sumo_net.ranges`, the one the batch and family
+files and the flags use), so a bad value is one line naming the file, the section and the key.
 """
 
 from __future__ import annotations

@@ -21,8 +21,7 @@ def parse_speeds(spec: str) -> tuple[float, float]:
         parts *= 2
     if len(parts) != 2 or not parts[0] <= parts[1]:
         raise InputError(f"--speeds {spec!r}: expected KMH or LO:HI with LO ≤ HI (km/h)")
-    START_SPEED_KMH.check(f"--speeds {spec!r}", parts[0])
-    START_SPEED_KMH.check(f"--speeds {spec!r}", parts[1])
+    START_SPEED_KMH.check_all(f"--speeds {spec!r}", parts)
     return parts[0], parts[1]
 
 
@@ -66,8 +65,9 @@ def add_commands(demos_commands) -> None:
     gen = demos_commands.add_parser("generate", help="SUMO-expert demonstrations in a driving style")
     gen.add_argument("--scenario", type=Path, help="scenario folder (default: the shipped road)")
     gen.add_argument("--style", default="normal", help="a style_<name> vType of the scenario")
-    episodes = in_range(DEMO_EPISODES)
-    gen.add_argument("--episodes", type=episodes, default=150, help="episodes in all (the paper: 150)")
+    gen.add_argument(
+        "--episodes", type=in_range(DEMO_EPISODES), default=150, help="episodes in all (the paper: 150)"
+    )
     gen.add_argument("--bad", type=int, default=30, help="of which deliberately bad (the paper: 30)")
     gen.add_argument("--seed", type=in_range(SEED), default=0)
     gen.add_argument("--speeds", default="25:70", help="initial speeds, KMH or LO:HI km/h")
