@@ -117,7 +117,7 @@ class FamilySpec:
         for name, value, allowed in (("the number of roads", n, ROADS), ("the seed", seed, SEED)):
             problem = allowed.problem(value)
             if problem:
-                raise InputError(f"{self.path}: {name} {problem}")
+                raise InputError(f"{self.path}: {name}: {problem}")
         return [self._road(np.random.default_rng([seed, i])) for i in range(n)]
 
     def _road(self, rng: np.random.Generator) -> SampledRoad:

@@ -140,6 +140,13 @@ BOOTSTRAP_RESAMPLES = Range(0, 10_000, "resamples", integer=True)
 """GIRL's bootstrap resamples (0: none): 100 × the default 100, each a GIRL fit (θ_E refitted on
 each one in the `full` mode)."""
 
+BATCH_CASES = Range(1, 10_000, "cases", integer=True)
+"""Cases of an evaluation batch (a grid's speeds × roads, and its single cases): 200 × the default
+batch's 45; each runs once per policy, so 10 000 cases of 4 policies are already a day of driving."""
+
+SWEEP_TRIALS = Range(1, 1_000, "trials", integer=True)
+"""Trials of a sweep (the product of its grid's lists): each is a whole pipeline, minutes to hours."""
+
 ROADS = Range(1, 1_000, "roads", integer=True)
 """Roads sampled from a family: each is a netconvert build and a cached folder (≈ 0.5 s, 100 kB)."""
 

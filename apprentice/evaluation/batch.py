@@ -19,7 +19,7 @@ from apprentice.pipeline import CONFIGS
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import SAFE_NAME_RULE, is_safe_name
-from sumo_net.ranges import KMH, LENGTH_M, LIMIT_KMH, SEED, START_SPEED_KMH, Range
+from sumo_net.ranges import BATCH_CASES, KMH, LENGTH_M, LIMIT_KMH, SEED, START_SPEED_KMH, Range
 
 DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
 
@@ -127,11 +127,12 @@ def load_batch(path: str | Path) -> Batch:
             raise InputError(f"{path}: {key} must be tables: write [[{key}]]")
     cases: list[EvalCase] = []
     for number, grid in enumerate(grids, start=1):
-        cases += _grid_cases(path, f"[[grid]] #{number}", grid, seed)
+        cases += _grid_cases(path, f"[[grid]] #{number}", grid, seed, len(cases))
     for number, table in enumerate(singles, start=1):
         cases.append(_single_case(path, f"[[case]] #{number}", table, seed, number))
     if not cases:
         raise InputError(f"{path}: no cases (add [[grid]] or [[case]] tables)")
+    _value(path, "the batch file", "its cases", len(cases), BATCH_CASES)
     seen: set[str] = set()
     for case in cases:
         if case.case_id in seen:
@@ -150,7 +151,7 @@ def _value(path: Path, where: str, key: str, value: Any, allowed: Range) -> Any:
     """`value` if it lies in `allowed` (`sumo_net.ranges`), else an InputError naming the entry."""
     problem = allowed.problem(value)
     if problem:
-        raise InputError(f"{path}: {where}: {key} {problem}")
+        raise InputError(f"{path}: {where}: {key}: {problem}")
     return value
 
 
@@ -219,7 +220,11 @@ def _seed(batch_seed: int, case_id: str) -> int:
     return (batch_seed * 1_000_003 + zlib.crc32(case_id.encode())) % 2**31
 
 
-def _grid_cases(path: Path, where: str, grid: Mapping[str, Any], seed: int) -> list[EvalCase]:
+def _grid_cases(
+    path: Path, where: str, grid: Mapping[str, Any], seed: int, before: int
+) -> list[EvalCase]:
+    """The grid's cases (speeds × roads), the `before` cases of the grids above it counted against
+    `BATCH_CASES`."""
     _check_keys(path, where, grid, _GRID_KEYS)
     for key in ("family", "speeds_kmh"):
         if key not in grid:
@@ -240,6 +245,7 @@ def _grid_cases(path: Path, where: str, grid: Mapping[str, Any], seed: int) -> l
         for approach in approaches:
             road = _road(path, where, grid, approach)
             roads.append((f"a{road.approach:g}", road, None))
+    _value(path, where, "the batch's cases", before + len(roads) * len(speeds), BATCH_CASES)
     cases = []
     for label, road, folder in roads:
         for v0 in speeds:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 import tomllib
 from dataclasses import dataclass, fields
@@ -29,7 +30,7 @@ from apprentice.config import config_from_dict, config_keys, section_types
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import SAFE_NAME_RULE, is_safe_name
 from sumo_net.pools import Backend
-from sumo_net.ranges import workers_range
+from sumo_net.ranges import SWEEP_TRIALS, workers_range
 
 SWEEP_KEYS = ("name", "base", "batch", "parallel", "backend", "address")
 ALL_SECTIONS = "*"
@@ -86,6 +87,7 @@ def load_sweep(path: str | Path) -> Sweep:
     batch = _relative(path, settings.get("batch", ""), DEFAULT_BATCH)
     load_batch(batch)  # every file the sweep names is checked before a trial runs, not at its evaluate
     grid = _check_grid(path, _flat(given.get("grid", {})))
+    SWEEP_TRIALS.check(f"{path}: the [grid]'s trials", math.prod(len(v) for v in grid.values()))
     base_config = _read_toml(base, "config file")
     trials = [_trial(path, base_config, grid, point) for point in itertools.product(*grid.values())]
     return Sweep(path, name, base, batch, parallel, backend, grid, trials)

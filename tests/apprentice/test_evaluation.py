@@ -217,7 +217,7 @@ def test_replay_video_without_moviepy_is_one_line_and_exit_2(run, batch, tmp_pat
         ('[[grid]]\nfamily = "seen"\nspeeds_kmh = [50]\napproach_m = [300]\nlimit = 3', "unknown key"),
         (
             '[[grid]]\nfamily = "seen"\nspeeds_kmh = [-5]\napproach_m = [300]',
-            "speeds_kmh must be in [1, 150] km/h",
+            "speeds_kmh: must be in [1, 150] km/h",
         ),
         ("[[case]]\nspeed_kmh = 50\napproach_m = 300\nlimits = [[0, 60], [300, 40]]", "stop junction"),
         ('[[case]]\nspeed_kmh = 50\nscenario = "nowhere"', "does not exist"),

@@ -111,6 +111,10 @@ def test_out_of_range_config_values_are_refused_before_any_stage(tmp_path, capsy
 CASE = "[[case]]\nspeed_kmh = 50\napproach_m = 200"
 """A good single case of a batch file, to which a row adds its bad key."""
 
+GRID = "[[grid]]\nfamily = 'a'"
+SPEEDS, APPROACHES = list(range(1, 101)), list(range(100, 300))
+"""100 speeds × 200 approaches: 20 000 cases."""
+
 BATCHES = {  # a batch file's text, the key its error must name
     "a 1e9 m approach": ("[[case]]\nspeed_kmh = 50\napproach_m = 1e9", "approach_m"),
     "a 1e9 m road after": (f"{CASE}\nafter_m = 1e9", "after_m"),
@@ -119,6 +123,7 @@ BATCHES = {  # a batch file's text, the key its error must name
     "a 0.001 km/h limit": (f"{CASE}\nlimits = [[0, 0.001]]", "limits"),
     "a negative seed": (f"seed = -1\n{CASE}", "seed"),
     "a 300-character case id": (f"{CASE}\nid = '{LONG_NAME}'", "case id"),
+    "20 000 cases": (f"{GRID}\nspeeds_kmh = {SPEEDS}\napproach_m = {APPROACHES}", "cases"),
 }  # fmt: skip
 
 
@@ -179,10 +184,25 @@ def test_out_of_range_scenario_files_are_one_line(tmp_path, capsys, name):
     assert snapshot(tmp_path) == before
 
 
-def test_a_sweep_naming_a_missing_batch_is_refused_before_any_trial(tmp_path, capsys):
+SWEEPS = {  # a sweep file's text, what its error must name
+    "a missing batch": (
+        '[sweep]\nbatch = "nobatch.toml"\n[grid]\n"demos.seed" = [0, 1]', "nobatch.toml: no such"
+    ),
+    "1e10 trials": (
+        "[grid]\n" + "\n".join(f'"demos.{k}" = {list(range(1, 11))}' for k in ("seed", "episodes"))
+        + "\n" + "\n".join(f'"{s}.seed" = {list(range(10))}' for s in ("girl", "reinforce", "ddpg")),
+        "trials",
+    ),
+    "1000 trials at once": ("[sweep]\nparallel = 1000\n[grid]\n\"demos.seed\" = [0, 1]", "parallel"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_out_of_range_sweeps_are_refused_before_any_trial(tmp_path, capsys, name):
+    text, problem = SWEEPS[name]
     sweep, out = tmp_path / "sweep.toml", tmp_path / "out"
-    sweep.write_text('[sweep]\nbatch = "nobatch.toml"\n[grid]\n"demos.seed" = [0, 1]\n')
-    assert_bad_input(cli(capsys, "sweep", sweep, "--out", out), "nobatch.toml", "no such batch file")
+    sweep.write_text(text + "\n")
+    assert_bad_input(cli(capsys, "sweep", sweep, "--out", out), str(tmp_path), problem)
     assert not out.exists()
 
 
