@@ -90,9 +90,6 @@ OBS_LOW = (0.0, -50.0, -50.0, 0.0, 0.0, 0.0)
 OBS_HIGH = (100.0, 50.0, DISTANCE_CAP, 100.0, 100.0, DISTANCE_CAP)
 """The observation's bounds, per `OBS_FIELDS` (m/s, m/s², m)."""
 
-INITIAL_SPEEDS = (REST_SPEED, OBS_HIGH[0])  # lead: merge with validate's ranges
-"""The initial speeds (m/s) a reset takes: from rest's threshold to the observation's bound on v."""
-
 RESET_OPTIONS = ("initial_speed", "scenario", "road", "start_position", "driver", "speed_mode")
 """The options `StopSignEnv.reset` knows (its docstring says what each does)."""
 
@@ -200,7 +197,7 @@ class StopSignEnv(gym.Env):
             "seed": check_seed(seed),
             "roads": roads,
             "road": None if road is None else check_road(road, len(roads)),
-            "v0": check_initial_speed(DEFAULT_INITIAL_SPEED if v0 is None else v0, INITIAL_SPEEDS),
+            "v0": check_initial_speed(DEFAULT_INITIAL_SPEED if v0 is None else v0),
             "start": check_start_position(given.get("start_position")),
             "driver": check_driver(given.get("driver")),
             "speed_mode": check_whole(given.get("speed_mode", SPEED_MODE_SUMO_DEFAULT), "speed_mode"),

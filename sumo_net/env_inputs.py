@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 from sumo_net.errors import InputError
+from sumo_net.ranges import START_SPEED_MS
 from sumo_net.scenario import Scenario
 
 STEP_LENGTH_RANGE = (0.01, 1.0)
@@ -118,13 +119,10 @@ def check_road(given: Any, roads: int) -> int:
     return int(given)
 
 
-def check_initial_speed(given: Any, speeds: tuple[float, float]) -> float:
-    """`given` (m/s) as an initial speed in `speeds` (low, high m/s), or `InputError` (one line)."""
-    low, high = speeds
+def check_initial_speed(given: Any) -> float:
+    """`given` (m/s) as an initial speed in `sumo_net.ranges.START_SPEED_MS`, or `InputError`."""
     v0 = check_number(given, "initial_speed", "m/s")
-    if not low <= v0 <= high:
-        raise InputError(f"initial_speed must be between {low} and {high:g} m/s, got {v0}")
-    return v0
+    return START_SPEED_MS.check("initial_speed", v0)
 
 
 def check_start_position(given: Any) -> float | None:

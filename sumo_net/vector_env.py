@@ -60,7 +60,6 @@ from sumo_net.env import (
     DEFAULT_INITIAL_SPEED,
     DEFAULT_SCENARIO,
     DISTANCE_CAP,
-    INITIAL_SPEEDS,
     REST_SPEED,
     SPEED_MODE_UNCHECKED,
     STATE_FIELDS,
@@ -358,7 +357,7 @@ class StopSignVectorEnv(gym.vector.VectorEnv):
         seeds = self._seeds(seed)
         speeds = _per_ego(options.get("initial_speed"), n, "initial_speed")
         speeds = [DEFAULT_INITIAL_SPEED if v is None else v for v in speeds]
-        speeds = [check_initial_speed(v, INITIAL_SPEEDS) for v in speeds]
+        speeds = [check_initial_speed(v) for v in speeds]
         starts = _per_ego(options.get("start_position"), n, "start_position")
         starts = [None if _is_nan(s) else check_start_position(s) for s in starts]
         scenario = options.get("scenario")

@@ -172,7 +172,7 @@ def test_bad_construction_is_one_clear_line(make, message):
     ("call", "message"),
     [
         (lambda v: v.reset(options={"initial_speed": [10.0]}), "initial_speed: expected one value"),
-        (lambda v: v.reset(options={"initial_speed": -1.0}), "initial_speed must be between"),
+        (lambda v: v.reset(options={"initial_speed": -1.0}), "initial_speed: must be in"),
         (lambda v: v.reset(options={"road": 1}), "road 1 is not one of the env's 1 roads"),
         (lambda v: v.reset(options={"driver": {}}), "not known to the vector env"),
         (lambda v: v.reset(seed=[1]), "seed: expected one per env"),
