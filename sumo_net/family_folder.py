@@ -17,7 +17,7 @@ from typing import Any
 
 from sumo_net.errors import InputError
 from sumo_net.family import FamilySpec
-from sumo_net.files import write_folder, write_json
+from sumo_net.files import check_owned, locked, write_folder, write_json
 from sumo_net.road_cache import cached_roads
 
 FAMILY_MARKER = ".apprentice-family"
@@ -34,15 +34,10 @@ def road_names(n: int) -> list[str]:
 
 
 def _check_out(out: Path, force: bool) -> None:
-    """Refuse, before anything is built, an `out` that is a file, or a folder with content that is
-    not a family folder or is one but `force` was not given."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{out}: exists and is not a folder")
-    if not out.exists() or not any(out.iterdir()):
-        return
-    if not (out / FAMILY_MARKER).is_file():
-        raise InputError(f"{out}: exists and is not a family folder (no {FAMILY_MARKER}): not replaced")
-    if not force:
+    """Refuse, before anything is built, an `out` that `sumo_net.files.check_owned` refuses (not a
+    family folder), or a family folder when `force` was not given."""
+    check_owned(out, FAMILY_MARKER, "scenario sample")
+    if (out / FAMILY_MARKER).is_file() and not force:
         raise InputError(f"{out}: already holds a family (use --force to replace it)")
 
 
@@ -57,9 +52,21 @@ def write_family(
     progress: str | None = None,
 ) -> dict[str, Any]:
     """Sample `n` roads of `spec` with `seed`, build them through `cache`, write the folder `out`;
-    returns the manifest (`family.json`)."""
+    returns the manifest (`family.json`).
+
+    Holds `out`'s lock throughout (`.NAME.lock` beside it): a second sample into the same folder
+    waits, then finds the first one's family (refused without `force`, replaced with it).
+    """
     out = Path(out)
-    _check_out(out, force)
+    with locked(out, wait=True, what="family folder", beside=True):
+        _check_out(out, force)
+        return _write(spec, n, seed, out, cache, workers, progress)
+
+
+def _write(
+    spec: FamilySpec, n: int, seed: int, out: Path, cache: str | Path, workers: int, progress: str | None
+) -> dict[str, Any]:
+    """`write_family`'s work, under its lock."""
     roads = spec.sample(n, seed)
     folders = cached_roads(cache, [road.layout for road in roads], workers, progress)
     names = road_names(n)
@@ -81,7 +88,5 @@ def write_family(
         (staging / SPEC_COPY).write_text(spec.text)
         write_json(staging / MANIFEST, manifest)
 
-    if out.is_dir() and not any(out.iterdir()):
-        out.rmdir()  # an empty folder given as the destination: write_folder makes it anew
-    write_folder(out, write, FAMILY_MARKER)
+    write_folder(out, write, FAMILY_MARKER, "scenario sample")
     return manifest

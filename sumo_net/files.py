@@ -1,6 +1,12 @@
 """Result files written safely: atomically (a temporary file in the same folder, then a rename, so a
 crash never leaves half a file behind), and under a lock where two writers could meet (an advisory
-`flock` on a lock file beside what they write, released by the kernel if the holder dies)."""
+`flock` on a lock file beside what they write, released by the kernel if the holder dies).
+
+One rule for owning a folder: a command writes into or replaces only a folder it made, marked by a
+file it leaves there (`check_owned`, `claim_folder`, `write_folder`), and cleans up only what its
+writers named as partial (`remove_partials`); hidden entries and the targets of symbolic links are
+never touched.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +15,9 @@ import json
 import os
 import re
 import shutil
+import sys
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -66,48 +74,85 @@ def save_figure(fig: Any, out: str | Path, dpi: int = 110) -> Path:
         plt.close(fig)
 
 
-def lock_path(path: str | Path) -> Path:
-    """The lock file of `path`: `.NAME.lock` beside a file, `.lock` inside a folder."""
+def lock_path(path: str | Path, beside: bool = False) -> Path:
+    """The lock file of `path`: `.lock` inside a folder that exists and is never replaced (a run
+    folder, a cache), `.NAME.lock` beside a file or, with `beside`, beside a folder that may not exist
+    yet or is replaced whole (an output folder: two writers must agree on the lock before it exists)."""
     path = Path(path)
-    return path / ".lock" if path.is_dir() else path.with_name(f".{path.name}.lock")
+    return path / ".lock" if path.is_dir() and not beside else path.with_name(f".{path.name}.lock")
+
+
+_held = threading.local()
+"""The lock files this thread holds (resolved paths): `locked` within `locked` on the same path
+(`report` evaluating first) goes on rather than waiting for itself."""
 
 
 @contextmanager
-def locked(path: str | Path, wait: bool, what: str) -> Iterator[None]:
-    """Hold an exclusive lock on `path` (a file or a folder) for the block.
+def locked(path: str | Path, wait: bool, what: str, beside: bool = False) -> Iterator[None]:
+    """Hold an exclusive lock on `path` (a file or a folder; `beside`: see `lock_path`) for the block.
 
-    `wait`: block until another holder is done (appends: both writers' data land); otherwise raise
-    `InputError` at once, naming `what` and the holder's pid (a run folder: one run at a time).
+    `wait`: block until another holder is done, saying so on stderr (a command that writes one result:
+    both writers' results land, one after the other); otherwise raise `InputError` at once, naming
+    `what` and the holder's pid (a pipeline: one run at a time). Re-entrant within a thread.
     """
-    lock = lock_path(path)
+    lock = lock_path(path, beside)
     lock.parent.mkdir(parents=True, exist_ok=True)
+    key = lock.resolve()
+    held = _held.__dict__.setdefault("paths", set())
+    if key in held:
+        yield
+        return
     with open(lock, "a+") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
-        except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "?"
-            raise InputError(f"{path}: {what} is in use by another process (pid {holder})") from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(str(os.getpid()))
-        handle.flush()
+        _acquire(handle, path, wait, what)
+        held.add(key)
         try:
             yield
         finally:
+            held.discard(key)
             handle.truncate(0)
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def remove_partials(folder: str | Path, names: Sequence[str] | None = None) -> list[Path]:
-    """Delete the temporary files and staging folders that killed writers left: in `folder` and below
-    it, or only those of the files `names` in `folder`. Call it holding the lock of what it cleans, so
-    that no live writer's file is among them."""
+def _acquire(handle: IO, path: str | Path, wait: bool, what: str) -> None:
+    """Take the flock of the open lock file `handle` and write this process's pid into it."""
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "?"
+        if not wait:
+            raise InputError(f"{path}: {what} is in use by another process (pid {holder})") from None
+        print(f"waiting for {path}: {what} is in use by another process (pid {holder})", file=sys.stderr)
+        fcntl.flock(handle, fcntl.LOCK_EX)
+    handle.seek(0)
+    handle.truncate()
+    handle.write(str(os.getpid()))
+    handle.flush()
+
+
+def remove_partials(
+    folder: str | Path, names: Sequence[str] | None = None, below: bool = True
+) -> list[Path]:
+    """Delete the temporary files and staging folders that killed writers left: the entries named
+    `.NAME.….partial` (the only names `atomic_write` and `write_folder` give them, the mark that this
+    project made them) in `folder` and, when `below`, in its folders, or only those of the files
+    `names` in `folder`.
+
+    Nothing else is touched: a symbolic link is neither deleted nor entered, nor is a hidden folder
+    (`.git`, a user's `.ssh`). Call it holding the lock that every writer under `folder` holds (a run
+    folder's: `apprentice.pipeline.run_lock`), so that no live writer's file is among them.
+    """
     folder = Path(folder)
-    if names is None:
-        stale = sorted(folder.rglob(f".*{PARTIAL_SUFFIX}"))
+    if names is not None:
+        stale = [p for name in names for p in folder.glob(f".{name}.*{PARTIAL_SUFFIX}")]
+    elif below:
+        stale = []
+        for parent, folders, files in os.walk(folder):  # os.walk follows no link
+            stale += [Path(parent, n) for n in [*folders, *files] if _is_partial(n)]
+            folders[:] = [n for n in folders if not n.startswith(".")]
     else:
-        stale = sorted(p for name in names for p in folder.glob(f".{name}.*{PARTIAL_SUFFIX}"))
+        stale = [p for p in folder.iterdir() if _is_partial(p.name)]
+    stale = sorted(p for p in stale if not p.is_symlink())
     for path in stale:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
@@ -116,23 +161,65 @@ def remove_partials(folder: str | Path, names: Sequence[str] | None = None) -> l
     return stale
 
 
-def write_folder(out: str | Path, write: Callable[[Path], Any], marker: str) -> Any:
+def _is_partial(name: str) -> bool:
+    return name.startswith(".") and name.endswith(PARTIAL_SUFFIX)
+
+
+def check_owned(
+    out: str | Path,
+    marker: str,
+    what: str = "this command",
+    legacy: Callable[[Path], bool] | None = None,
+) -> None:
+    """The one rule for a folder a command writes into or replaces: `out` must be missing, an empty
+    folder, or hold the file `marker` that the command leaves in every folder it makes (`legacy`
+    recognises one made before the marker existed, which is then marked). Anything else (a file, a
+    symbolic link, a user's folder, a folder with hidden entries only) is refused with one line
+    naming `what`, before anything is written: never deleted, replaced or written into.
+    """
+    out = Path(out)
+    if out.is_symlink():
+        raise InputError(f"{out}: is a symbolic link: {what} neither writes through it nor replaces it")
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder: not replaced")
+    if (out / marker).is_file() or not any(out.iterdir()):
+        return
+    if legacy is not None and legacy(out):
+        (out / marker).touch()
+        return
+    raise InputError(f"{out}: exists and was not made by {what} (no {marker}): not replaced")
+
+
+def claim_folder(
+    out: str | Path, marker: str, what: str, legacy: Callable[[Path], bool] | None = None
+) -> Path:
+    """A folder written in place (an evaluation, a sweep): `check_owned`, then made and marked."""
+    out = Path(out)
+    check_owned(out, marker, what, legacy)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / marker).touch()
+    return out
+
+
+def write_folder(out: str | Path, write: Callable[[Path], Any], marker: str, what: str = "") -> Any:
     """Build a folder of results as a whole: `write(staging)` fills a staging folder beside `out`,
     which then replaces `out`, so a reader sees the old folder or the new one, never a mix.
 
-    `out` may only be replaced if it is missing or holds the file `marker` that this function leaves
-    in every folder it makes; anything else (a user's folder) is refused, never deleted.
+    `out` may only be replaced under `check_owned`'s rule (missing, empty, or holding the `marker`
+    that this function leaves in every folder it makes); anything else is refused, never deleted.
+    Call it holding `out`'s lock (`locked(out, …, beside=True)`) where two writers could meet.
     """
     out = Path(out)
-    if out.exists() and not (out / marker).is_file():
-        raise InputError(f"{out}: exists and was not made by this command (no {marker}): not replaced")
+    check_owned(out, marker, what or "this command")
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=PARTIAL_SUFFIX, dir=out.parent))
     try:
         result = write(staging)
         (staging / marker).touch()
         if out.exists():
-            retired = staging.with_name(f"{staging.name}.old")
+            retired = staging.with_suffix(f".old{PARTIAL_SUFFIX}")
             os.replace(out, retired)
             os.replace(staging, out)
             shutil.rmtree(retired)

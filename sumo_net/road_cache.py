@@ -5,7 +5,9 @@ for (a few tenths of a second a road); a family sampled again, or an evaluation 
 for the same roads. The cache holds one scenario folder per road, named by `layout_key`: a hash of the
 `RoadLayout` and of what builds it (sumo_net/build.py's code and SUMO's version), so a change to
 either builds anew. An entry appears whole (`sumo_net.files.write_folder`), is built under the cache's
-lock, and is reused while `Scenario.load` accepts it.
+lock, and is reused while `Scenario.load` accepts it and its layout.json is its key's layout. The
+clean-up under the lock removes only the staging of killed builds (`sumo_net.files.remove_partials`):
+a cache folder may be any folder (`--cache .`), and its other entries are never touched.
 """
 
 from __future__ import annotations
@@ -15,7 +17,6 @@ import hashlib
 import importlib.metadata
 import json
 import os
-import shutil
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
@@ -25,7 +26,8 @@ from tqdm import tqdm
 
 from sumo_net import build
 from sumo_net.build import BUILD_MARKER, RoadLayout, build_scenario
-from sumo_net.files import locked, write_folder, write_json
+from sumo_net.errors import InputError
+from sumo_net.files import locked, remove_partials, write_folder, write_json
 from sumo_net.scenario import Scenario, ScenarioError
 
 DEFAULT_CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "apprentice-drive"
@@ -50,13 +52,26 @@ def layout_key(layout: RoadLayout) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _usable(folder: Path) -> bool:
-    if not (folder / BUILD_MARKER).is_file():
+def _usable(folder: Path, layout: RoadLayout) -> bool:
+    """Whether the entry `folder` can be used for `layout`: False when it is missing or damaged (an
+    edit, a stale net: built again, as it holds the cache's marks). An entry whose layout.json is not
+    `layout` (another road put there by hand) is refused: the key is the layout's hash, so only a
+    person made it, and replacing it would delete what the cache did not write."""
+    if not (folder / BUILD_MARKER).is_file() or not (folder / LAYOUT_FILE).is_file():
         return False
+    try:
+        recorded = json.loads((folder / LAYOUT_FILE).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    if recorded != json.loads(json.dumps(asdict(layout), default=float)):
+        raise InputError(
+            f"{folder / LAYOUT_FILE}: cache entry {folder.name} holds another road than its key's "
+            f"(road {json.dumps(asdict(layout))}): delete the entry to build it again"
+        )
     try:
         Scenario.load(folder)
     except ScenarioError:
-        return False  # a damaged entry (an edit, a stale net): built again
+        return False
     return True
 
 
@@ -72,16 +87,6 @@ def _build_entry(folder: Path, layout: RoadLayout) -> Path:
     return folder
 
 
-def _remove_leftovers(cache: Path) -> None:
-    """Delete what killed builds left in the cache (hidden staging folders); call it holding the lock."""
-    for path in cache.iterdir():
-        if path.name.startswith(".") and path.name != ".lock":
-            if path.is_dir():
-                shutil.rmtree(path)
-            else:
-                path.unlink()
-
-
 def cached_roads(
     cache: str | Path,
     layouts: Sequence[RoadLayout],
@@ -94,8 +99,10 @@ def cached_roads(
     cache.mkdir(parents=True, exist_ok=True)
     folders = [cache / layout_key(layout) for layout in layouts]
     with locked(cache, wait=True, what="the road cache"):
-        _remove_leftovers(cache)
-        missing = {f: layout for f, layout in zip(folders, layouts, strict=True) if not _usable(f)}
+        remove_partials(cache, below=False)  # what killed builds left; nothing else
+        missing = {
+            f: layout for f, layout in zip(folders, layouts, strict=True) if not _usable(f, layout)
+        }
         if missing:
             bar = tqdm(total=len(missing), desc=progress, unit="road", disable=progress is None)
             with bar, ThreadPoolExecutor(max(1, min(workers, len(missing)))) as pool:

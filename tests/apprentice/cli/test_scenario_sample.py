@@ -82,7 +82,7 @@ def test_bad_flags_and_destinations_are_one_line_exit_2(tmp_path, capsys, small_
         (["--n", "0", "--out", str(tmp_path / "a")], "number of roads"),
         (["--n", "2", "--seed", "-1", "--out", str(tmp_path / "b")], "seed"),
         (["--n", "2", "--workers", "0", "--out", str(tmp_path / "c")], "--workers"),
-        (["--n", "2", "--out", str(theirs), "--force"], "not a family folder"),
+        (["--n", "2", "--out", str(theirs), "--force"], "not made by scenario sample"),
     ]
     for flags, expected in cases:
         assert main(["scenario", "sample", str(small_family), *flags, "--cache", str(cache)]) == 2
