@@ -14,6 +14,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from functools import cached_property
 from importlib import resources
@@ -224,6 +225,16 @@ STAGE_FUNCTIONS: dict[str, tuple[Callable[..., None], list[str], list[str]]] = {
 """stage → (function, input files it reads, output files it writes), paths relative to the run."""
 
 
+def run_lock(folder: str | Path, wait: bool) -> AbstractContextManager[None]:
+    """The lock of a run folder (`.lock` in it), held by every command that writes into the run or
+    reads what it writes: `train` (the whole pipeline, `wait` False: a second one is refused at once
+    with one line, as a pipeline takes minutes to hours), and `evaluate`, `report` and `replay`
+    (`wait` True: they run one after the other, each saying on stderr that it waits). So the clean-up
+    of partial files under it (`train`'s `remove_partials`) can never delete a live writer's staging:
+    every writer of the run holds this lock while it writes."""
+    return locked(folder, wait=wait, what="run folder")
+
+
 def train(
     config_path: str | Path,
     stages: list[str],
@@ -235,8 +246,9 @@ def train(
     """Run `stages` in order, skipping those whose inputs did not change since they last ran.
 
     The whole config is checked, and the roads of `[scenario]` found (a family's built), before the
-    run folder is touched; the folder is then locked (a second `train` on it refuses at once) and the
-    temporary files of a killed earlier run are removed. The pools run on `backend` (None: the
+    run folder is touched; the folder is then locked (`run_lock`: a second `train`, or one while an
+    `evaluate` or `report` of the run is writing, refuses at once) and the temporary files of a killed
+    earlier writer are removed. The pools run on `backend` (None: the
     config's `[run] backend`).
     """
     config_path = Path(config_path)
@@ -247,7 +259,7 @@ def train(
     run = Run(folder, config)
     _ = run.scenarios
     folder.mkdir(parents=True, exist_ok=True)
-    with locked(folder, wait=False, what="run folder"):
+    with run_lock(folder, wait=False):
         remove_partials(folder)
         text = config_path.read_text()
         atomic_write(folder / "config.toml", lambda f: f.write(text))

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from apprentice.cli.backend_options import add_backend_options, chosen_backend
+from apprentice.pipeline import run_lock
 from sumo_net.errors import InputError
 from sumo_net.pools import use_backend
 
@@ -37,10 +38,18 @@ def run_evaluation(
     The episodes run on the backend of `flags` (`--backend`, `--address`) or of the run's config;
     into a finished evaluation of the same inputs, only its failed episodes run again unless
     `flags.full`."""
-    from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch
-    from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
+    from apprentice.evaluation.resolve import load_run
 
     run = load_run(run_dir)
+    with run_lock(run.folder, wait=True):
+        return _run_evaluation(run, batch_path, names, out, workers, flags)
+
+
+def _run_evaluation(run, batch_path: Path, names, out: Path | None, workers: int | None, flags):
+    """`run_evaluation`'s work, holding the run's lock (its policies and roads are read under it)."""
+    from apprentice.evaluation.resolve import resolve_policies, run_batch
+    from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
+
     backend = chosen_backend(flags, run.config["run"])
     batch = run_batch(run, batch_path)
     policies, notes = resolve_policies(run, names)
@@ -86,33 +95,37 @@ def _evaluate(args: argparse.Namespace) -> None:
 def _report(args: argparse.Namespace) -> None:
     from apprentice.evaluation.resolve import load_run
     from apprentice.evaluation.runner import EVALUATION_DIR
-    from apprentice.report.build import write_report
+    from apprentice.report.build import check_report_folder, write_report
 
     run = load_run(args.run_dir)
     evaluation = args.evaluation if args.evaluation is not None else run.path(EVALUATION_DIR)
-    if not (evaluation / "evaluation.json").is_file():
-        print(f"{evaluation} holds no evaluation yet: evaluating the default batch first")
-        run_evaluation(args.run_dir, _batch(None), None, evaluation, args.workers)
     out = args.out if args.out is not None else run.path("report")
-    html, markdown = write_report(run, evaluation, out)
+    check_report_folder(out)  # before evaluating first
+    with run_lock(run.folder, wait=True):  # the evaluation reported is the one made here
+        if not (evaluation / "evaluation.json").is_file():
+            print(f"{evaluation} holds no evaluation yet: evaluating the default batch first")
+            run_evaluation(args.run_dir, _batch(None), None, evaluation, args.workers)
+        html, markdown = write_report(run, evaluation, out)
     print(f"wrote {html} and {markdown}")
 
 
 def _replay(args: argparse.Namespace) -> None:
+    from apprentice.evaluation.resolve import load_run
+
+    run = load_run(args.run_dir)
+    with run_lock(run.folder, wait=True):  # it builds roads into the run's cache and writes RUN/replay
+        _replay_case(run, args)
+
+
+def _replay_case(run, args: argparse.Namespace) -> None:
+    """`replay`'s work, holding the run's lock."""
     from apprentice.evaluation.replay import replay, write_fcd
-    from apprentice.evaluation.resolve import (
-        load_run,
-        prepare_scenarios,
-        resolve_policy,
-        run_batch,
-        run_reward,
-    )
+    from apprentice.evaluation.resolve import prepare_scenarios, resolve_policy, run_batch, run_reward
     from apprentice.evaluation.results import trajectory_metrics
     from apprentice.evaluation.runner import WorkItem
     from apprentice.report.figures import replay_figure
     from sumo_net.render import moviepy_clip, write_video
 
-    run = load_run(args.run_dir)
     batch = run_batch(run, _batch(args.batch))
     case = batch.case(args.case)
     spec = resolve_policy(run, args.policy)

@@ -19,6 +19,7 @@ again (`apprentice.evaluation.rerun`). It writes, under the evaluation folder
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -54,10 +55,10 @@ from apprentice.evaluation.results import (
     trajectory_metrics,
     write_tables,
 )
-from apprentice.pipeline import Run
+from apprentice.pipeline import Run, run_lock
 from irl.reward import Reward
 from sumo_net.env import StopSignEnv
-from sumo_net.files import write_json
+from sumo_net.files import claim_folder, locked, write_json
 from sumo_net.pools import make_pool
 from sumo_net.rollout import Case, EnvByItem, RolloutPool, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
@@ -67,6 +68,8 @@ from sumo_net.vector_rollout import can_batch, run_cases
 
 EVALUATION_DIR = "evaluation"
 """The evaluation folder inside a run (the default of `--out`)."""
+EVALUATION_MARKER = ".apprentice-evaluation"
+"""Left in every evaluation folder: `evaluate` writes only into a folder that has it (or a new one)."""
 REFERENCE_SPEED = 60.0 * KMH
 """The reference trajectory: the SUMO driver from 60 km/h on the run's training road (Fig. 4/5)."""
 REFERENCE_CASE = "reference-v60"
@@ -337,8 +340,27 @@ def evaluate(
     only the episodes whose rows have an error run again, unless `full`: the others are taken from
     there, so the tables are those of a full evaluation whenever the failures do not recur.
     evaluation.json, the mark of a complete evaluation, is removed first and written last.
+
+    It holds the run's lock (`apprentice.pipeline.run_lock`, waiting for another writer of the run)
+    and the lock of `out` (`.NAME.lock` beside it), and writes only into a folder that is new, empty
+    or marked as an evaluation's (`EVALUATION_MARKER`; one made before the marker: by its
+    evaluation.json): a user's folder is refused, not overwritten.
     """
     out = Path(out)
+    with run_lock(run.folder, wait=True), locked(out, wait=True, what="evaluation", beside=True):
+        claim_folder(out, EVALUATION_MARKER, "apprentice evaluate", _earlier_evaluation)
+        return _evaluate(run, batch, policies, out, workers, full)
+
+
+def _earlier_evaluation(out: Path) -> bool:
+    """Whether `out`, unmarked, is an evaluation made before `EVALUATION_MARKER` existed."""
+    return (out / "evaluation.json").is_file()
+
+
+def _evaluate(
+    run: Run, batch: Batch, policies: Sequence[PolicySpec], out: Path, workers: int, full: bool
+) -> Evaluation:
+    """`evaluate`'s work, under its locks."""
     start = time.perf_counter()
     fingerprint = inputs_fingerprint(run, batch, policies)
     names = [spec.name for spec in policies]
@@ -419,16 +441,21 @@ def what_ran(
     cases: int,
     style_cases: int,
 ) -> dict[str, Any]:
-    """evaluation.json's account of an evaluation (`evaluate` adds its timings)."""
+    """evaluation.json's account of an evaluation (`evaluate` adds its timings); its paths absolute, so
+    that a report made from another folder finds them (the report names them relative to the run)."""
+    files = [os.path.abspath(s.source) if Path(s.source).is_file() else s.source for s in policies]
     return {
-        "run": str(run.folder),
-        "batch": str(batch.path),
+        "run": os.path.abspath(run.folder),
+        "batch": os.path.abspath(batch.path),
         "batch_name": batch.name,
-        "policies": [{"name": s.name, "argument": s.argument, "source": s.source} for s in policies],
+        "policies": [
+            {"name": s.name, "argument": s.argument, "source": source}
+            for s, source in zip(policies, files, strict=True)
+        ],
         "cases": cases,
         "style_cases": style_cases,
         "workers": workers,
         "gamma": EVAL_GAMMA,
-        "reward": str(run.path("girl.json")) if reward is not None else None,
+        "reward": os.path.abspath(run.path("girl.json")) if reward is not None else None,
         "reference": {"case": REFERENCE_CASE, "scenario": run.scenario, "speed_kmh": 60.0},
     }

@@ -12,6 +12,7 @@ atomically, the HTML last.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,7 +23,7 @@ import pandas as pd
 
 from apprentice.evaluation.results import family_order, load_metrics, load_trajectories, stop_error
 from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_CASE
-from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run
+from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run, run_lock
 from apprentice.report.blocks import (
     PERCENT,
     TEXT,
@@ -39,7 +40,7 @@ from apprentice.report.blocks import (
 )
 from apprentice.report.figures import BAND_PERCENTILES, BIN_WIDTH, girl_figure, policy_figure
 from sumo_net.errors import InputError
-from sumo_net.files import write_folder
+from sumo_net.files import check_owned, locked, write_folder
 from sumo_net.metrics import STYLE_METRICS
 
 WORST_CASES = 3
@@ -282,7 +283,7 @@ def _style_blocks(evaluation: Path) -> list[Block]:
     ]
 
 
-def _worst_blocks(info: dict[str, Any], metrics: pd.DataFrame) -> list[Block]:
+def _worst_blocks(run: Run, info: dict[str, Any], metrics: pd.DataFrame) -> list[Block]:
     frame = metrics.assign(
         has_error=metrics["error"] != "",
         stop_err=stop_error(metrics["stop_distance_m"]).fillna(np.inf),
@@ -319,19 +320,32 @@ def _worst_blocks(info: dict[str, Any], metrics: pd.DataFrame) -> list[Block]:
         },
     )
     shown["why"] = [why(row) for _, row in table.iterrows()]
+    batch = from_run(run, info["batch"])
     commands = [
-        f"apprentice replay --run {info['run']} --policy {arguments.get(policy, policy)} "
-        f"--case {case} --batch {info['batch']}"
+        f"apprentice replay --run . --policy {_argument(run, arguments.get(policy, policy))} "
+        f"--case {case} --batch {batch}"
         for policy, case in zip(table["policy"], table["case_id"], strict=True)
     ]
     return [
         Paragraph(
             f"Per policy the {WORST_CASES} worst cases: errors first, then failures, then the lowest "
-            "returns. Each command replays its case and writes a SUMO FCD trajectory and a plot."
+            "returns. Each command, run in the run folder, replays its case and writes a SUMO FCD "
+            "trajectory and a plot."
         ),
         Table(shown),
         Code("\n".join(commands)),
     ]
+
+
+def from_run(run: Run, path: str) -> str:
+    """`path` (absolute, or relative to the current folder) relative to the run folder: a report
+    names files so, and so still reads right when the run is moved or shared."""
+    return os.path.relpath(os.path.abspath(path), os.path.abspath(run.folder))
+
+
+def _argument(run: Run, argument: str) -> str:
+    """A policy's `--policy` argument: a built-in name as it is, a policy file relative to the run."""
+    return from_run(run, argument) if Path(argument).suffix in (".npz", ".pt") else argument
 
 
 def _header(run: Run, info: dict[str, Any], metrics: pd.DataFrame) -> list[Block]:
@@ -339,11 +353,12 @@ def _header(run: Run, info: dict[str, Any], metrics: pd.DataFrame) -> list[Block
         f"{family} {len(metrics[(metrics['family'] == family)]) // max(1, metrics['policy'].nunique())}"
         for family in family_order(metrics["family"])
     )
-    policies = ", ".join(f"`{p['name']}` ({p['source']})" for p in info["policies"])
-    reward = f"`{info['reward']}`" if info.get("reward") else "none (no girl.json)"
+    policies = ", ".join(f"`{p['name']}` ({_argument(run, p['source'])})" for p in info["policies"])
+    reward = f"`{from_run(run, info['reward'])}`" if info.get("reward") else "none (no girl.json)"
     return [
         Paragraph(
-            f"Run `{run.folder}`; batch `{info['batch_name']}` (`{info['batch']}`): {info['cases']} "
+            f"Run `{run.folder.name}`; batch `{info['batch_name']}` (`{from_run(run, info['batch'])}`): "
+            f"{info['cases']} "
             f"cases per policy ({families}). Policies: {policies}. Reward: {reward}. Evaluated in "
             f"{info['wall_s']:.1f} s on {info['workers']} workers."
         )
@@ -367,7 +382,7 @@ def build_blocks(run: Run, evaluation: Path, figures: Path) -> list[Block]:
         Heading("Style: does the learned driver drive like the one it learned from?"),
         *_style_blocks(evaluation),
     ]
-    blocks += [Heading("Worst cases"), *_worst_blocks(info, metrics)]
+    blocks += [Heading("Worst cases"), *_worst_blocks(run, info, metrics)]
     errors = metrics[metrics["error"] != ""]
     if not errors.empty:
         columns = {"policy": "policy", "case_id": "case", "scenario": "scenario", "error": "error"}
@@ -380,16 +395,32 @@ REPORT_MARKER = ".apprentice-report"
 """Left in every report folder: `write_report` replaces only a folder that has it."""
 REPORT_FILES = {"report.html", "report.md", "figures"}
 """What a report folder holds: one made before the marker existed is recognised by it."""
+TITLE = "apprentice-drive evaluation"
+
+
+def _earlier_report(out: Path) -> bool:
+    """Whether `out`, unmarked, is a report made before `REPORT_MARKER` existed: exactly a report's
+    files, its page titled as this module titles it (a user's own report.md is not one)."""
+    if {p.name for p in out.iterdir()} != REPORT_FILES or not (out / "report.html").is_file():
+        return False
+    return f"<title>{TITLE}: " in (out / "report.html").read_text(errors="replace")
+
+
+def check_report_folder(out: Path) -> None:
+    """Refuse an `out` that `write_report` may not replace (`sumo_net.files.check_owned`)."""
+    check_owned(out, REPORT_MARKER, "apprentice report", _earlier_report)
 
 
 def write_report(run: Run, evaluation: str | Path, out: str | Path) -> tuple[Path, Path]:
     """Write `out/report.html` (self-contained) and `out/report.md` (figures in `out/figures/`).
 
     The folder is built whole beside `out` and then swapped in, so a killed report leaves the previous
-    one intact, never a mix of old figures and new pages.
+    one intact, never a mix of old figures and new pages; only a folder made by `write_report` (its
+    `REPORT_MARKER`) is replaced. It holds the run's lock (`apprentice.pipeline.run_lock`), then the
+    evaluation's and `out`'s (beside them), waiting for another writer: it reports a whole evaluation.
     """
     evaluation, out = Path(evaluation), Path(out)
-    title = f"apprentice-drive evaluation: {run.folder.name}"
+    title = f"{TITLE}: {run.folder.name}"
 
     def write(folder: Path) -> None:
         figures = folder / "figures"
@@ -398,7 +429,11 @@ def write_report(run: Run, evaluation: str | Path, out: str | Path) -> tuple[Pat
         (folder / "report.md").write_text(render_markdown(title, blocks, folder))
         (folder / "report.html").write_text(render_html(title, blocks))
 
-    if out.is_dir() and {p.name for p in out.iterdir()} <= REPORT_FILES:
-        (out / REPORT_MARKER).touch()
-    write_folder(out, write, REPORT_MARKER)
+    with (
+        run_lock(run.folder, wait=True),
+        locked(evaluation, wait=True, what="evaluation", beside=True),
+        locked(out, wait=True, what="report folder", beside=True),
+    ):
+        check_report_folder(out)
+        write_folder(out, write, REPORT_MARKER, "apprentice report")
     return out / "report.html", out / "report.md"
