@@ -19,7 +19,7 @@ from sumo_net.errors import InputError
 def _sweep(args: argparse.Namespace) -> int:
     from apprentice.report.sweep import write_sweep_report
     from apprentice.sweep.grid import load_sweep
-    from apprentice.sweep.trials import run_trials
+    from apprentice.sweep.trials import run_trials, sweep_lock
 
     sweep = load_sweep(args.sweep)
     section = {"backend": sweep.backend.name, "address": sweep.backend.address}
@@ -30,8 +30,9 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep = dataclasses.replace(sweep, parallel=args.parallel)
     out = args.out if args.out is not None else Path("runs") / sweep.name
     print(f"sweep {sweep.name}: {len(sweep.trials)} trials into {out} ({sweep.backend.name})")
-    status = run_trials(sweep, out)
-    report = write_sweep_report(out, status, sweep.grid, sweep.name)
+    with sweep_lock(out):  # the report too is written under the sweep's lock
+        status = run_trials(sweep, out)
+        report = write_sweep_report(out, status, sweep.grid, sweep.name)
     failed = [name for name, entry in status.items() if entry.get("status") != "done"]
     print(
         f"wrote {report}" + (f"; {len(failed)} trial(s) failed: rerun to retry them" if failed else "")

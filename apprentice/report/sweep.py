@@ -10,6 +10,7 @@ a key swept with seeds) of the key metrics, as tables and one figure.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -21,8 +22,9 @@ import numpy as np
 import pandas as pd
 
 from apprentice.report.blocks import markdown_table
+from apprentice.report.build import REPORT_MARKER
 from apprentice.sweep.grid import slug
-from sumo_net.files import atomic_write, save_figure, write_csv
+from sumo_net.files import atomic_write, check_owned, save_figure, write_csv, write_folder
 
 METRICS = ("success_rate", "stop_distance_mean_m", "peak_abs_a_max_ms2", "return_mean")
 """The columns of each trial's summary.csv that the report compares (success as a fraction, m, m/s²)."""
@@ -76,12 +78,24 @@ def success_figure(tables: dict[str, pd.DataFrame], out: Path) -> Path:
     return save_figure(fig, out)
 
 
+def _earlier_sweep_report(folder: Path) -> bool:
+    """Whether `folder`, unmarked, is a sweep report made before `REPORT_MARKER` existed: report.md
+    and only the files `write_sweep_report` writes."""
+    names = {p.name for p in folder.iterdir()}
+    made = {"report.md", "trials.csv", "success.png"}
+    return "report.md" in names and all(n in made or re.fullmatch(r"by_.+\.csv", n) for n in names)
+
+
+def check_sweep_report(out: Path) -> None:
+    """Refuse, before any trial runs, a `out`/report that `write_sweep_report` may not replace."""
+    check_owned(out / "report", REPORT_MARKER, "apprentice sweep", _earlier_sweep_report)
+
+
 def write_sweep_report(
     out: Path, status: dict[str, Any], grid: dict[str, list[Any]], title: str
 ) -> Path:
-    """Write the sweep's report under `out`/report; returns report.md's path."""
-    folder = out / "report"
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write the sweep's report as `out`/report, whole (`sumo_net.files.write_folder`: it replaces
+    only a report folder); returns report.md's path. Call it holding the sweep's lock."""
     keys = list(grid)
     rows = trial_rows(out, status, keys)
     failed = {name: e["error"] for name, e in status.items() if e.get("status") != "done"}
@@ -91,15 +105,21 @@ def write_sweep_report(
         f"{len(status) - len(failed)} trials finished, {len(failed)} failed.",
     ]
     lines += [f"- failed: {name}: {error}" for name, error in failed.items()]
-    if not rows.empty:
-        write_csv(folder / "trials.csv", rows)
-        tables = {key: by_key(rows, key) for key in keys}
-        for key, table in tables.items():
-            write_csv(folder / f"by_{slug(key.replace('*', 'all'))}.csv", table)
-            shown = table[[key, "policy", "family", "trials", *SHOWN]]
-            lines += ["", f"## By {key} (mean and std over the other keys' values)", ""]
-            lines += [markdown_table(shown)]
-        success_figure(tables, folder / "success.png")
-        lines += ["", "![success rate per swept value](success.png)"]
-    text = "\n".join(lines) + "\n"
-    return atomic_write(folder / "report.md", lambda f: f.write(text))
+
+    def write(folder: Path) -> None:
+        folder.chmod(0o755)  # a staging folder is private (mkdtemp); the report is not
+        if not rows.empty:
+            write_csv(folder / "trials.csv", rows)
+            tables = {key: by_key(rows, key) for key in keys}
+            for key, table in tables.items():
+                write_csv(folder / f"by_{slug(key.replace('*', 'all'))}.csv", table)
+                shown = table[[key, "policy", "family", "trials", *SHOWN]]
+                lines.extend(["", f"## By {key} (mean and std over the other keys' values)", ""])
+                lines.append(markdown_table(shown))
+            success_figure(tables, folder / "success.png")
+            lines.extend(["", "![success rate per swept value](success.png)"])
+        text = "\n".join(lines) + "\n"
+        atomic_write(folder / "report.md", lambda f: f.write(text))
+
+    write_folder(out / "report", write, REPORT_MARKER, "apprentice sweep")
+    return out / "report" / "report.md"

@@ -87,7 +87,23 @@ def load_sweep(path: str | Path) -> Sweep:
     grid = _check_grid(path, _flat(given.get("grid", {})))
     base_config = _read_toml(base, "config file")
     trials = [_trial(path, base_config, grid, point) for point in itertools.product(*grid.values())]
+    _check_distinct(path, trials)
     return Sweep(path, name, base, batch, parallel, backend, grid, trials)
+
+
+def _check_distinct(path: Path, trials: list[Trial]) -> None:
+    """Refuse grid points that share a trial folder (a value repeated, or values whose `slug` is one:
+    "roads/x-y" and "roads/x/y"): the second would overwrite the first's run. Folder names are
+    compared case-folded, as a case-insensitive file system would."""
+    seen: dict[str, Trial] = {}
+    for trial in trials:
+        other = seen.setdefault(trial.name.casefold(), trial)
+        if other is not trial:
+            raise InputError(
+                f"{path}: [grid] the values {json.dumps(other.values)} and {json.dumps(trial.values)} "
+                f"both make the trial folder {trial.name!r}: give each value once, and values that "
+                "differ in more than their punctuation"
+            )
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:

@@ -17,13 +17,16 @@ import sys
 import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
 from apprentice.sweep.grid import Sweep, Trial, toml_text
-from sumo_net.files import atomic_write, locked, write_json
+from sumo_net.files import atomic_write, claim_folder, locked, write_json
 from sumo_net.progress import progress_bar
 
+SWEEP_MARKER = ".apprentice-sweep"
+"""Left in every sweep folder: a sweep writes only into a folder that has it (or a new one)."""
 STATUS = "status.json"
 TRIAL_LOG = "trial.log"
 
@@ -85,10 +88,21 @@ def finished(trial: Trial, out: Path, status: dict[str, Any]) -> bool:
     return entry.get("status") == "done" and entry.get("config") == trial.fingerprint and complete
 
 
+def sweep_lock(out: Path) -> AbstractContextManager[None]:
+    """Claim the sweep folder `out` (`claim_folder`: a new or empty folder, or one marked by
+    `SWEEP_MARKER`; one made before the marker: by its sweep.toml), then lock it: a second sweep on it
+    is refused at once with one line (a sweep runs for hours; a run folder is never a sweep folder)."""
+    claim_folder(out, SWEEP_MARKER, "apprentice sweep", lambda folder: (folder / "sweep.toml").is_file())
+    return locked(out, wait=False, what="sweep folder")
+
+
 def run_trials(sweep: Sweep, out: Path) -> dict[str, Any]:
-    """Run the sweep's unfinished trials (locked: one sweep per folder); returns status.json's data."""
-    out.mkdir(parents=True, exist_ok=True)
-    with locked(out, wait=False, what="sweep folder"):
+    """Run the sweep's unfinished trials (`sweep_lock`: one sweep per folder); returns status.json's
+    data."""
+    from apprentice.report.sweep import check_sweep_report
+
+    with sweep_lock(out):
+        check_sweep_report(out)
         status = prepare(sweep, out)
         todo = [trial for trial in sweep.trials if not finished(trial, out, status)]
         skipped = len(sweep.trials) - len(todo)
