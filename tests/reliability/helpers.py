@@ -14,26 +14,31 @@ HANG_LIMIT_S = 120.0
 """A command still running after this long (s) counts as hung; its whole process group is killed."""
 
 
-def run_guarded(args: list[str], cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
-    """Run `python args…` in its own process group with the project on the path; a hang fails the
-    test (after killing the group: workers included) instead of stalling the suite."""
+def run_guarded(
+    args: list[str], cwd: Path | None = None, limit_s: float = HANG_LIMIT_S, **env: str
+) -> subprocess.CompletedProcess:
+    """Run `python args…` in its own process group with the project on the path; a hang (past
+    `limit_s`, s) fails the test (after killing the group: workers included) instead of stalling the
+    suite."""
     environment = dict(os.environ, PYTHONPATH=str(ROOT), **env)
     with subprocess.Popen(
         [sys.executable, *map(str, args)], cwd=cwd, env=environment, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
     ) as process:  # fmt: skip
         try:
-            stdout, stderr = process.communicate(timeout=HANG_LIMIT_S)
+            stdout, stderr = process.communicate(timeout=limit_s)
         except subprocess.TimeoutExpired:
             os.killpg(process.pid, signal.SIGKILL)
             process.communicate()
-            raise AssertionError(f"hung for {HANG_LIMIT_S:.0f} s: {' '.join(map(str, args))}") from None
+            raise AssertionError(f"hung for {limit_s:.0f} s: {' '.join(map(str, args))}") from None
     return subprocess.CompletedProcess(args, process.returncode, stdout, stderr)
 
 
-def apprentice(*args: object, cwd: Path | None = None, **env: str) -> subprocess.CompletedProcess:
+def apprentice(
+    *args: object, cwd: Path | None = None, limit_s: float = HANG_LIMIT_S, **env: str
+) -> subprocess.CompletedProcess:
     """The `apprentice` CLI, as `run_guarded` runs it."""
-    return run_guarded(["-m", "apprentice.cli", *map(str, args)], cwd=cwd, **env)
+    return run_guarded(["-m", "apprentice.cli", *map(str, args)], cwd=cwd, limit_s=limit_s, **env)
 
 
 def assert_bad_input(result: subprocess.CompletedProcess, *names: str) -> str:

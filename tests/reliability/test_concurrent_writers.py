@@ -1,0 +1,131 @@
+"""Reliability: every writer of a run or an output folder holds its lock, so writers that meet never
+lose or mix results. `evaluate`, `report` and `scenario sample` wait for one another (each result
+lands whole); `train` refuses at once while another writer holds the run; the clean-up of partial
+files never deletes a live writer's staging, nor follows a link, nor enters a hidden folder."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from apprentice.evaluation.results import load_metrics
+from sumo_net.family_folder import FAMILY_MARKER, MANIFEST
+from sumo_net.files import remove_partials
+from tests.conftest import ROOT
+from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input
+
+
+def assert_complete_evaluation(out: Path) -> dict:
+    """evaluation.json's files are those it names (their sha256), and its policies those of the
+    tables: one evaluation, whole, not a mix of two."""
+    account = json.loads((out / "evaluation.json").read_text())
+    for name, digest in account["outputs"].items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
+    names = [p["name"] for p in account["policies"]]
+    assert list(dict.fromkeys(load_metrics(out / "metrics.csv")["policy"])) == names
+    return account
+
+
+@pytest.mark.parametrize("pairs", [2, pytest.param(20, marks=pytest.mark.slow)], ids=["2", "20"])
+def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch, tmp_path, pairs):
+    copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
+    evaluate = ["evaluate", "--run", copy, "--batch", batch, "--workers", "0", "--full"]
+    commands = []
+    for i in range(pairs):
+        commands += [[*evaluate, "--policies", "sumo" if i % 2 else "sumo,expert"]]
+        commands += [["report", "--run", copy]]
+    limit_s = HANG_LIMIT_S * (1 + pairs // 2)  # they run one after the other
+    with ThreadPoolExecutor(len(commands)) as threads:
+        results = list(threads.map(lambda c: apprentice(*c, limit_s=limit_s), commands))
+    for result in results:
+        assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
+        assert "wrote " in result.stdout.splitlines()[-1]
+    assert_complete_evaluation(copy / "evaluation")
+    report = copy / "report"
+    assert sorted(p.name for p in report.iterdir()) == [".apprentice-report", *sorted(REPORT)]
+    assert not [p for p in copy.rglob("*") if p.name.endswith(".partial")]
+
+
+REPORT = ("figures", "report.html", "report.md")
+
+
+def test_two_samples_into_one_folder_make_one_family_and_one_refusal(small_family, tmp_path):
+    out, cache = tmp_path / "family", tmp_path / "cache"
+    args = ["scenario", "sample", small_family, "--n", "2", "--out", out, "--cache", cache]
+    with ThreadPoolExecutor(2) as threads:
+        results = list(threads.map(lambda seed: apprentice(*args, "--seed", seed), [1, 2]))
+    assert sorted(r.returncode for r in results) == [0, 2], [r.stderr for r in results]
+    refused = next(r for r in results if r.returncode == 2)
+    assert (
+        refused.stderr.strip()
+        .splitlines()[-1]
+        .endswith("already holds a family (use --force to replace it)")
+    )
+    made = next(r for r in results if r.returncode == 0)
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert str(manifest["seed"]) == made.args[-1]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [FAMILY_MARKER, MANIFEST, "family.toml", "road-000", "road-001"]
+    )
+
+
+def _wait_for(condition, process: subprocess.Popen) -> None:
+    """Poll `condition` until it holds; the process ending first, or a hang, fails the test."""
+    deadline = time.monotonic() + HANG_LIMIT_S
+    while not condition():
+        assert process.poll() is None, "the process ended first"
+        assert time.monotonic() < deadline, "hung"
+        time.sleep(0.005)
+
+
+def test_train_leaves_a_running_reports_staging_alone(evaluated_run, tmp_path):
+    copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
+    command = [sys.executable, "-m", "apprentice.cli", "report", "--run", str(copy)]
+    environment = dict(os.environ, PYTHONPATH=str(ROOT))
+    report = subprocess.Popen(
+        command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    staging = lambda: [p for p in copy.glob(".report.*.partial") if p.is_dir()]  # noqa: E731
+    try:
+        _wait_for(lambda: bool(staging()), report)
+        report.send_signal(signal.SIGSTOP)  # the report paused with its staging folder in the run
+        train = apprentice("train", "summary", "--run", copy)
+        report.send_signal(signal.SIGCONT)
+        stdout, stderr = report.communicate(timeout=HANG_LIMIT_S)
+    finally:
+        report.send_signal(signal.SIGCONT)
+        if report.poll() is None:
+            report.kill()
+            report.wait()
+    assert_bad_input(train, str(copy), "run folder is in use by another process")
+    assert report.returncode == 0 and "Traceback" not in stderr, stderr
+    assert (copy / "report" / "report.html").is_file() and "wrote" in stdout and not staging()
+
+
+def test_the_clean_up_follows_no_link_and_enters_no_hidden_folder(tmp_path):
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / ".x.partial").mkdir(parents=True)  # someone else's, behind a link
+    folder = tmp_path / "run"
+    (folder / ".git" / "objects").mkdir(parents=True)
+    (folder / ".git" / "objects" / ".pack.partial").write_text("git's own\n")
+    (folder / "scenarios").symlink_to(elsewhere)
+    (folder / ".y.partial").symlink_to(elsewhere)
+    (folder / "reinforce").mkdir()
+    (folder / "reinforce" / ".policy.npz.abc.partial").write_bytes(b"half")
+    (folder / ".report.def.partial").mkdir()
+    removed = remove_partials(folder)
+    assert removed == [
+        folder / ".report.def.partial", folder / "reinforce" / ".policy.npz.abc.partial"
+    ]  # fmt: skip
+    assert (elsewhere / ".x.partial").is_dir() and (folder / ".y.partial").is_symlink()
+    assert (folder / ".git" / "objects" / ".pack.partial").is_file()
