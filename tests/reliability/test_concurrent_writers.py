@@ -59,6 +59,40 @@ def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch,
 REPORT = ("figures", "report.html", "report.md")
 
 
+def _start(*args: object) -> subprocess.Popen:
+    """The `apprentice` CLI in a process of its own, its output as text pipes."""
+    command = [sys.executable, "-m", "apprentice.cli", *map(str, args)]
+    environment = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.Popen(
+        command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def test_a_second_evaluate_waits_for_the_first_rather_than_mixing_its_files(
+    evaluated_run, batch, tmp_path
+):
+    copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
+    evaluate = ["evaluate", "--run", copy, "--batch", batch, "--workers", "0", "--full"]
+    first = _start(*evaluate, "--policies", "sumo,expert")
+    second = None
+    try:
+        _wait_for(lambda: not (copy / "evaluation" / "evaluation.json").exists(), first)
+        first.send_signal(signal.SIGSTOP)  # paused in the middle of its evaluation
+        second = _start(*evaluate, "--policies", "sumo")
+        said = next((line for line in iter(second.stderr.readline, "") if "waiting for" in line), "")
+        assert str(copy) in said and second.poll() is None, "it wrote meanwhile"
+        first.send_signal(signal.SIGCONT)
+        outputs = [p.communicate(timeout=HANG_LIMIT_S) for p in (first, second)]
+    finally:
+        first.send_signal(signal.SIGCONT)
+        for process in (first, second):
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait()
+    assert [first.returncode, second.returncode] == [0, 0], [err for _, err in outputs]
+    assert [p["name"] for p in assert_complete_evaluation(copy / "evaluation")["policies"]] == ["sumo"]
+
+
 def test_two_samples_into_one_folder_make_one_family_and_one_refusal(small_family, tmp_path):
     out, cache = tmp_path / "family", tmp_path / "cache"
     args = ["scenario", "sample", small_family, "--n", "2", "--out", out, "--cache", cache]
@@ -90,11 +124,7 @@ def _wait_for(condition, process: subprocess.Popen) -> None:
 
 def test_train_leaves_a_running_reports_staging_alone(evaluated_run, tmp_path):
     copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
-    command = [sys.executable, "-m", "apprentice.cli", "report", "--run", str(copy)]
-    environment = dict(os.environ, PYTHONPATH=str(ROOT))
-    report = subprocess.Popen(
-        command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    report = _start("report", "--run", copy)
     staging = lambda: [p for p in copy.glob(".report.*.partial") if p.is_dir()]  # noqa: E731
     try:
         _wait_for(lambda: bool(staging()), report)
