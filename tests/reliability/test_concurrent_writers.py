@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -36,6 +37,17 @@ def assert_complete_evaluation(out: Path) -> dict:
     return account
 
 
+def assert_consistent_report(folder: Path) -> None:
+    """A whole report of one evaluation: its pages, and a figure for exactly the policies its header
+    names (the header comes from evaluation.json, the figures from metrics.csv)."""
+    assert sorted(p.name for p in folder.iterdir()) == [".apprentice-report", *sorted(REPORT)]
+    markdown = (folder / "report.md").read_text()
+    named = set(re.findall(r"`(\w+)` \(", markdown.split("Policies: ")[1].split(". Reward")[0]))
+    assert {p.name for p in (folder / "figures").glob("fig45_*.png")} == {
+        f"fig45_{name}.png" for name in named
+    }
+
+
 @pytest.mark.parametrize("pairs", [2, pytest.param(20, marks=pytest.mark.slow)], ids=["2", "20"])
 def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch, tmp_path, pairs):
     copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
@@ -43,7 +55,7 @@ def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch,
     commands = []
     for i in range(pairs):
         commands += [[*evaluate, "--policies", "sumo" if i % 2 else "sumo,expert"]]
-        commands += [["report", "--run", copy]]
+        commands += [["report", "--run", copy, "--out", copy / "reports" / str(i)]]
     limit_s = HANG_LIMIT_S * (1 + pairs // 2)  # they run one after the other
     with ThreadPoolExecutor(len(commands)) as threads:
         results = list(threads.map(lambda c: apprentice(*c, limit_s=limit_s), commands))
@@ -51,8 +63,8 @@ def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch,
         assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
         assert "wrote " in result.stdout.splitlines()[-1]
     assert_complete_evaluation(copy / "evaluation")
-    report = copy / "report"
-    assert sorted(p.name for p in report.iterdir()) == [".apprentice-report", *sorted(REPORT)]
+    for i in range(pairs):
+        assert_consistent_report(copy / "reports" / str(i))
     assert not [p for p in copy.rglob("*") if p.name.endswith(".partial")]
 
 
@@ -68,8 +80,9 @@ def _start(*args: object) -> subprocess.Popen:
     )
 
 
-def test_a_second_evaluate_waits_for_the_first_rather_than_mixing_its_files(
-    evaluated_run, batch, tmp_path
+@pytest.mark.parametrize("second_writer", ["evaluate", "report"])
+def test_a_second_writer_waits_for_an_evaluate_rather_than_mixing_its_files(
+    evaluated_run, batch, tmp_path, second_writer
 ):
     copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
     evaluate = ["evaluate", "--run", copy, "--batch", batch, "--workers", "0", "--full"]
@@ -78,7 +91,10 @@ def test_a_second_evaluate_waits_for_the_first_rather_than_mixing_its_files(
     try:
         _wait_for(lambda: not (copy / "evaluation" / "evaluation.json").exists(), first)
         first.send_signal(signal.SIGSTOP)  # paused in the middle of its evaluation
-        second = _start(*evaluate, "--policies", "sumo")
+        if second_writer == "evaluate":
+            second = _start(*evaluate, "--policies", "sumo")
+        else:
+            second = _start("report", "--run", copy, "--workers", "0")
         said = next((line for line in iter(second.stderr.readline, "") if "waiting for" in line), "")
         assert str(copy) in said and second.poll() is None, "it wrote meanwhile"
         first.send_signal(signal.SIGCONT)
@@ -90,7 +106,12 @@ def test_a_second_evaluate_waits_for_the_first_rather_than_mixing_its_files(
                 process.kill()
                 process.wait()
     assert [first.returncode, second.returncode] == [0, 0], [err for _, err in outputs]
-    assert [p["name"] for p in assert_complete_evaluation(copy / "evaluation")["policies"]] == ["sumo"]
+    account = assert_complete_evaluation(copy / "evaluation")
+    if second_writer == "evaluate":  # it ran second: its tables are the ones left
+        assert [p["name"] for p in account["policies"]] == ["sumo"]
+    else:  # the report of the whole evaluation that it waited for
+        assert_consistent_report(copy / "report")
+        assert (copy / "report" / "figures" / "fig45_expert.png").is_file()
 
 
 def test_two_samples_into_one_folder_make_one_family_and_one_refusal(small_family, tmp_path):
