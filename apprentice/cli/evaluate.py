@@ -7,6 +7,10 @@
 Evaluated again into a folder holding a finished evaluation of the same inputs, only the episodes whose
 rows have an error run again (`--full`: all of them; `apprentice.evaluation.rerun`). Bad input (a broken
 batch file, an unknown policy, a missing run artifact) is one line and exit code 2.
+
+Each command holds the run's lock while it works (`apprentice.pipeline.run_lock`): two of them on one
+run wait for each other (each result lands whole), and `train` refuses the run meanwhile. Each writes
+only into a folder it made (an evaluation's or a report's marker), never through a symbolic link.
 """
 
 from __future__ import annotations
