@@ -53,12 +53,13 @@ def test_one_pedal_value_is_accepted_in_every_form(env, action):
     )
 
 
-@pytest.mark.parametrize("speed", [1000.0, 100.5, -1.0, 0.0, math.nan, math.inf])
+@pytest.mark.parametrize("speed", [1000.0, 100.5, 42.0, -1.0, 0.0, math.nan, math.inf])
 def test_out_of_range_initial_speeds_are_refused(env, speed):
-    """The start speed (m/s) must lie in the observation space's range of v."""
+    """The start speed (m/s) must lie in `sumo_net.ranges.START_SPEED_MS` (1–150 km/h), inside the
+    observation space's range of v."""
     with pytest.raises(InputError, match="initial_speed"):
         env.reset(seed=0, options={"initial_speed": speed})
-    obs, _ = env.reset(seed=0, options={"initial_speed": 99.0})
+    obs, _ = env.reset(seed=0, options={"initial_speed": 41.0})
     assert env.observation_space.contains(obs)
 
 
