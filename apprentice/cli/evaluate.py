@@ -43,20 +43,20 @@ def run_evaluation(
     The episodes run on the backend of `flags` (`--backend`, `--address`) or of the run's config;
     into a finished evaluation of the same inputs, only its failed episodes run again unless
     `flags.full`."""
-    from apprentice.evaluation.resolve import load_run
+    from apprentice.evaluation.resolve import load_run, run_batch
 
     run = load_run(run_dir)
+    backend = chosen_backend(flags, run.config["run"])
+    batch = run_batch(run, batch_path)  # a bad batch or flag is refused before the run is touched
     with run_lock(run.folder, wait=True):
-        return _run_evaluation(run, batch_path, names, out, workers, flags)
+        return _run_evaluation(run, batch, backend, names, out, workers, flags)
 
 
-def _run_evaluation(run, batch_path: Path, names, out: Path | None, workers: int | None, flags):
+def _run_evaluation(run, batch, backend, names, out: Path | None, workers: int | None, flags):
     """`run_evaluation`'s work, holding the run's lock (its policies and roads are read under it)."""
-    from apprentice.evaluation.resolve import resolve_policies, run_batch
+    from apprentice.evaluation.resolve import resolve_policies
     from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
-    backend = chosen_backend(flags, run.config["run"])
-    batch = run_batch(run, batch_path)
     policies, notes = resolve_policies(run, names)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)

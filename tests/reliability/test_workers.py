@@ -81,6 +81,7 @@ def _project_exception_classes() -> set[type]:
 def _examples() -> list[BaseException]:
     from irl.demos.dataset import DemoError
     from sumo_net.backend import DisplayError
+    from sumo_net.env_inputs import EnvClosedError, ResetNeededError
     from sumo_net.rollout import WorkerError
 
     return [
@@ -89,6 +90,8 @@ def _examples() -> list[BaseException]:
         DemoError("d.csv: line 3, column v: 'x' is not a finite value"),
         WorkerError("TypeError: something"),
         DisplayError("render_mode 'human' needs a display"),
+        EnvClosedError("step() on a closed env"),
+        ResetNeededError("step() before reset()"),
     ]
 
 
