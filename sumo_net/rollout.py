@@ -88,26 +88,42 @@ _worker_started: Any = None
 started but unfinished are the ones it may have been running."""
 
 
-def _init_worker(step_length: float, started: Any = None) -> None:
-    """Set up a worker process: its env's step length (s), and its env closed when it exits.
+def _init_worker(step_length: float, started: Any, parent: int) -> None:
+    """Set up a worker process: its env's step length (s), its env closed when it exits, and its end
+    when its parent's comes (`parent`: the pool's process id, given by the pool rather than read
+    here, where the parent may already be gone: then the worker ends at once).
 
     Ctrl-C reaches every process of the terminal's group; the workers ignore it (here, and from their
-    start: `_sigint_ignored`) so that the parent alone stops the pool: it cancels what is queued and
-    lets the running episodes finish.
+    start: `_sigint_ignored`) so that the parent alone stops the pool (`RolloutPool.close`). SIGTERM
+    (from the parent's pool, from `_exit_when_orphaned`, or from outside) ends a worker at once, its
+    env closed first (`_exit_on_sigterm`).
     """
     global _worker_step_length, _worker_started
     _worker_step_length = step_length
     _worker_started = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     atexit.register(_close_worker_env)
-    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
 
 
-def _exit_when_orphaned(parent: int, every_s: float = 1.0) -> None:
-    """Exit this worker once its parent is gone: a parent killed outright (SIGKILL, SIGTERM) never
-    closes its pool, and its workers would wait on their queue for ever, each holding a SUMO."""
+def _exit_on_sigterm(signum: int, _frame: Any) -> None:
+    """A worker's SIGTERM handler: close its env (its SUMO and driver files) and exit now, with the
+    code of a process ended by the signal. A task never sees it: the executor's worker loop would
+    catch an exception, send it to the parent as the task's result, and go on."""
+    _close_worker_env()
+    os._exit(128 + signum)
+
+
+def _exit_when_orphaned(parent: int, every_s: float = 0.5, grace_s: float = 5.0) -> None:
+    """End this worker once its parent is gone: a parent killed outright (SIGKILL) never closes its
+    pool, and its workers would wait on their queue for ever, each holding a SUMO. It sends itself
+    SIGTERM (handled in the main thread, between two SUMO calls), and exits outright if the main
+    thread has not ended it within `grace_s` (s)."""
     while os.getppid() == parent:
         time.sleep(every_s)
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(grace_s)
     os._exit(1)
 
 
@@ -228,9 +244,14 @@ class RolloutPool:
         self._local: StopSignEnv | StopSignVectorEnv | None = None
         self._executor: ProcessPoolExecutor | None = None
         self._started: Any = None
+        self._abandoned: list[Future] = []
         if workers > 0:
             self._started = multiprocessing.get_context("spawn").SimpleQueue()
-            self._start_executor()
+            try:
+                self._start_executor()
+            except BaseException:  # a signal while they start (SIGTERM, Ctrl-C): none is left
+                self.close(terminate=True)
+                raise
 
     def _start_executor(self) -> None:
         """Start the worker processes (all at once, rather than on demand)."""
@@ -238,7 +259,7 @@ class RolloutPool:
             self.workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(self.step_length, self._started),
+            initargs=(self.step_length, self._started, os.getpid()),
         )
         with _sigint_ignored():
             for _ in range(self.workers):
@@ -254,9 +275,11 @@ class RolloutPool:
         """`[fn(env, item) for item in items]`, each call in some worker's env; results in order.
 
         `fn` must be picklable (a module-level function or a `functools.partial` of one). The first
-        failure cancels the items not yet started and is raised here. With `on_lost`, a worker that
-        dies fails only the item it ran (`_map_settled`), whose result is `on_lost(item, message)`.
+        failure is raised here; its items still queued are cancelled before the pool runs others
+        (`_cancel_abandoned`). With `on_lost`, a worker that dies fails only the item it ran
+        (`_map_settled`), whose result is `on_lost(item, message)`.
         """
+        self._cancel_abandoned()
         total = sum(map(episode_count, items))
         if on_lost is not None and self._executor is not None:
             with progress_bar(total, progress, "ep", disable=progress is None) as bar:
@@ -286,8 +309,7 @@ class RolloutPool:
                 error.add_note(f"raised by rollout item {len(results)}: {item}")
             raise
         finally:
-            for future in futures:
-                future.cancel()
+            self._abandoned = futures
             bar.close()
         return results
 
@@ -331,8 +353,7 @@ class RolloutPool:
             except BrokenProcessPool:
                 broken = True
             except Exception as error:
-                for pending in futures.values():
-                    pending.cancel()
+                self._abandoned = list(futures.values())
                 error.add_note(f"raised by rollout item {index}: {repr(items[index])[:200]}")
                 raise
         if not broken:
@@ -368,16 +389,46 @@ class RolloutPool:
             return [trajectory for chunk in chunks for trajectory in chunk]
         return self.map(partial(run_episode, policy=policy), cases, progress)
 
-    def close(self) -> None:
+    def close(self, terminate: bool = False) -> None:
+        """End the workers: once they finish their running items, or at once with `terminate`
+        (SIGTERM: each closes its env and exits, `_exit_on_sigterm`), as when the pool is left by an
+        exception (a failed item, Ctrl-C, the command's own SIGTERM), whose results nobody waits for."""
         if self._executor is not None:
+            if terminate:
+                self._terminate_workers()
+            else:
+                self._cancel_abandoned()
             self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
         if self._local is not None:
             self._local.close()
             self._local = None
 
+    def _cancel_abandoned(self) -> None:
+        """Cancel the queued items of the last `map`, when it failed. Not at once: cancelled items
+        still queued make the executor's own thread fail (`InvalidStateError`, CPython 3.11) if a
+        worker then dies, and a pool left by the failure (`__exit__`) ends its workers instead."""
+        for future in self._abandoned:
+            future.cancel()
+        self._abandoned = []
+
+    def _terminate_workers(self, wait_s: float = 5.0) -> None:
+        """SIGTERM to every worker process, then SIGKILL to any still there after `wait_s` (s)."""
+        assert self._executor is not None
+        processes = list((self._executor._processes or {}).values())
+        for process in processes:
+            with contextlib.suppress(ProcessLookupError, ValueError):  # gone, or never started
+                process.terminate()
+        deadline = time.monotonic() + wait_s
+        for process in processes:
+            with contextlib.suppress(ValueError, AssertionError):
+                process.join(max(0.0, deadline - time.monotonic()))
+                if process.is_alive():
+                    process.kill()
+                    process.join()
+
     def __enter__(self) -> RolloutPool:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
+        self.close(terminate=exc_type is not None)

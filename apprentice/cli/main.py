@@ -1,15 +1,21 @@
 """The `apprentice` command line: one command, subcommands per stage.
 
-Bad input (a broken file, an unknown option, a bad value) prints one line and exits with code 2.
+Bad input (a broken file, an unknown option, a bad value) prints one line and exits with code 2; an
+error of the operating system on a file (a full disk, a read-only or forbidden folder, a path too long,
+a symbolic link loop) one line naming the path, exit code 74 (`EX_IOERR`); SIGTERM stops the command
+as Ctrl-C does (its worker processes with it), exit code 143 (128 + SIGTERM), and Ctrl-C 130.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import os
 import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
 from apprentice.cli import demos as demos_cli
@@ -24,6 +30,39 @@ from apprentice.cli import train as train_cli
 from sumo_net.errors import InputError
 
 EXIT_BAD_INPUT = 2
+EXIT_OS_ERROR = 74
+"""An operating system's error on a file (sysexits.h's `EX_IOERR`): not the input's fault, nor a bug."""
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread (like KeyboardInterrupt for SIGINT, and like it no
+    `Exception`): the command unwinds, so its pools end their workers and its temporary files go."""
+
+
+def _raise_terminated(signum: int, _frame: object) -> NoReturn:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises `Terminated` meanwhile (from the main thread only: elsewhere nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def os_error_line(error: OSError) -> str:
+    """One line for an operating system's error: the path(s) it names, what went wrong and its
+    errno's name (`ENOSPC`), e.g. `runs/a/demos.csv: No space left on device (ENOSPC)`."""
+    paths = [str(name) for name in (error.filename, error.filename2) if name is not None]
+    code = errno.errorcode.get(error.errno or 0, "")
+    problem = " ".join(str(error.strerror or error).split()) + (f" ({code})" if code else "")
+    return ": ".join([" -> ".join(paths), problem] if paths else [problem])
 
 
 class Parser(argparse.ArgumentParser):
@@ -67,13 +106,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = int(exit_.code or 0)
         else:
             try:
-                code = int(args.run(args) or 0)
+                with _sigterm_raises():
+                    code = int(args.run(args) or 0)
             except InputError as error:
                 print(f"apprentice: {error}", file=sys.stderr)
                 code = EXIT_BAD_INPUT
+            except OSError as error:  # BrokenPipeError, a reader gone, goes on to the handler below
+                if isinstance(error, BrokenPipeError):
+                    raise
+                print(f"apprentice: {os_error_line(error)}", file=sys.stderr)
+                code = EXIT_OS_ERROR
             except KeyboardInterrupt:
                 print("apprentice: interrupted", file=sys.stderr)
                 code = 130
+            except Terminated:
+                print("apprentice: terminated", file=sys.stderr)
+                code = 128 + signal.SIGTERM
         sys.stdout.flush()  # here, so that a reader gone is caught below rather than at exit
     except BrokenPipeError:
         # Python's documented recipe: stdout to devnull, so that the flush at exit does not fail again

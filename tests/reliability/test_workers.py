@@ -79,6 +79,7 @@ def _project_exception_classes() -> set[type]:
 
 
 def _examples() -> list[BaseException]:
+    from apprentice.cli.main import Terminated
     from irl.demos.dataset import DemoError
     from sumo_net.backend import DisplayError
     from sumo_net.rollout import WorkerError
@@ -89,6 +90,7 @@ def _examples() -> list[BaseException]:
         DemoError("d.csv: line 3, column v: 'x' is not a finite value"),
         WorkerError("TypeError: something"),
         DisplayError("render_mode 'human' needs a display"),
+        Terminated(),
     ]
 
 

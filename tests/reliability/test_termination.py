@@ -1,0 +1,142 @@
+"""SIGTERM (issue 25): a command stopped by SIGTERM ends its worker processes with it (each one closes
+its SUMO), says so in one line and exits 143; a run stopped so resumes to the files of an uninterrupted
+run. Also a parent killed while its workers still start leaves none of them behind."""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT
+from tests.reliability.test_kill_resume import SMALL
+
+GONE_WITHIN_S = 5.0
+"""After the command ends, how long (s) its processes may take to be gone."""
+STARTED_WITHIN_S = 60.0
+"""How long (s) the workers of a parent killed outright (SIGKILL: it ends none) may take to end:
+a worker still starting sees its parent gone once started (its imports done, seconds on a busy
+machine)."""
+
+
+def live_processes(session: int) -> list[str]:
+    """The processes of `session` (a session id: the pid of a command started in a new session) that
+    are not yet dead, as `pid command` lines; read from /proc (zombies count as dead: they hold
+    nothing, and here no one may be left to reap them)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError):  # not a process, or it ended meanwhile
+            continue
+        state, _ppid, _group, sid = stat[stat.rindex(")") + 2 :].split()[:4]
+        if int(sid) == session and state not in ("Z", "X"):
+            found.append(f"{entry.name} {command[:120]}")
+    return found
+
+
+def assert_none_left(session: int, within_s: float = GONE_WITHIN_S) -> None:
+    """Every process of `session` is gone within `within_s` (s)."""
+    deadline = time.monotonic() + within_s
+    while live := live_processes(session):
+        assert time.monotonic() < deadline, f"still alive after {within_s} s: {live}"
+        time.sleep(0.1)
+
+
+def start(args: list[str], log: Path, **popen: object) -> subprocess.Popen:
+    """`apprentice args…` in a session of its own (its pid is the session id), stderr to `log`."""
+    with log.open("w") as stderr:
+        return subprocess.Popen(
+            [sys.executable, "-m", "apprentice.cli", *args], stderr=stderr, stdout=subprocess.DEVNULL,
+            env=dict(os.environ, PYTHONPATH=str(ROOT)), start_new_session=True, **popen,
+        )  # fmt: skip
+
+
+def wait_for(process: subprocess.Popen, log: Path, pattern: str, limit_s: float = 60.0) -> None:
+    """Until `pattern` shows in the log (the command still running)."""
+    deadline = time.monotonic() + limit_s
+    while not re.search(pattern, log.read_text()):
+        assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+        time.sleep(0.1)
+
+
+def stop(process: subprocess.Popen, how: int, group: bool = False) -> int:
+    """Send `how` to the command (to its whole process group with `group`, as a terminal's job
+    control or a service manager would); its exit code, its session then checked empty (within
+    `GONE_WITHIN_S`, `STARTED_WITHIN_S` for SIGKILL)."""
+    try:
+        (os.killpg if group else os.kill)(process.pid, how)
+        return process.wait(timeout=60.0)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+        assert_none_left(process.pid, STARTED_WITHIN_S if how == signal.SIGKILL else GONE_WITHIN_S)
+
+
+@pytest.mark.parametrize("group", [False, True], ids=["the command", "its process group"])
+def test_sigterm_ends_the_workers_with_the_command(tmp_path, group):
+    """SIGTERM mid-pool: exit 143, one line, no worker left (before: the workers outlived it, the
+    multiprocessing resource tracker warned of leaked semaphores), no set written."""
+    out, log = tmp_path / "d.csv", tmp_path / "stderr.txt"
+    process = start(["demos", "generate", "--episodes", "4000", "--workers", "2", "--out", out], log)
+    wait_for(process, log, r"[1-9]\d*/4000")
+    assert stop(process, signal.SIGTERM, group) == 128 + signal.SIGTERM, log.read_text()
+    text = log.read_text()
+    assert "apprentice: terminated" in text and "Traceback" not in text and "leaked" not in text
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_workers_still_starting_end_with_their_parent(tmp_path, how):
+    """8 workers on 2 cores, the parent stopped while they start (import): none lives on (before:
+    a worker whose parent died before its start watched pid 1 instead, and lived for ever)."""
+    log = tmp_path / "stderr.txt"
+    args = ["demos", "generate", "--episodes", "4000", "--workers", "8", "--out", tmp_path / "d.csv"]
+    process = start(args, log)
+    wait_for(process, log, r"0/4000")
+    code = stop(process, how)
+    assert code in (128 + signal.SIGTERM, -signal.SIGKILL), log.read_text()
+
+
+def _train(config: Path, run: Path, log: Path, resume: bool) -> subprocess.Popen:
+    args = ["train", "all", "--config", config, "--run", run, *(["--resume"] if resume else [])]
+    return start(args, log)
+
+
+def _files(run: Path) -> dict[str, bytes]:
+    """The run's result files (the lock and stages.json, which records durations, aside)."""
+    paths = [p for p in sorted(run.rglob("*")) if p.is_file() and p.name not in (".lock", "stages.json")]
+    return {str(p.relative_to(run)): p.read_bytes() for p in paths}
+
+
+@pytest.mark.slow
+def test_sigterm_at_10_random_moments_then_resume_gives_the_uninterrupted_files(tmp_path):
+    """`train all` with 2 workers stopped by SIGTERM 10 times, at seeded random moments of each
+    (re)start, resumed each time: every stop leaves no process after 5 s, and the last resume ends
+    with exactly the files of an uninterrupted run."""
+    config = tmp_path / "small.toml"
+    config.write_text("[run]\nworkers = 2\n" + SMALL)
+    reference = _train(config, tmp_path / "reference", tmp_path / "reference.txt", resume=False)
+    assert reference.wait() == 0, (tmp_path / "reference.txt").read_text()[-2000:]
+    run, moments = tmp_path / "stopped", random.Random(25).sample(range(10, 120), 10)
+    for attempt, tenths in enumerate(moments):
+        log = tmp_path / f"attempt-{attempt}.txt"
+        process = _train(config, run, log, resume=attempt > 0)
+        time.sleep(tenths / 10)
+        if process.poll() is not None:  # it finished before this moment
+            break
+        code = stop(process, signal.SIGTERM)
+        assert code in (128 + signal.SIGTERM, -signal.SIGTERM), (attempt, code, log.read_text())
+        assert "Traceback" not in log.read_text(), log.read_text()
+    resumed = _train(config, run, tmp_path / "resumed.txt", resume=True)
+    assert resumed.wait() == 0, (tmp_path / "resumed.txt").read_text()[-2000:]
+    assert _files(run) == _files(tmp_path / "reference")
+    assert not list(run.rglob("*.partial"))
