@@ -4,6 +4,7 @@ run. Also a parent killed while its workers still start leaves none of them behi
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import re
@@ -13,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from tests.conftest import ROOT
@@ -111,17 +113,45 @@ def _train(config: Path, run: Path, log: Path, resume: bool) -> subprocess.Popen
     return start(args, log)
 
 
-def _files(run: Path) -> dict[str, bytes]:
-    """The run's result files (the lock and stages.json, which records durations, aside)."""
-    paths = [p for p in sorted(run.rglob("*")) if p.is_file() and p.name not in (".lock", "stages.json")]
-    return {str(p.relative_to(run)): p.read_bytes() for p in paths}
+CHECKPOINTS = ("reinforce/reinforce_state.npz", "ddpg/ddpg.pt")
+"""Resume points, which hold the training logs (and so their durations): their results are compared."""
+CLOCK_KEYS = ("seconds", "commands")
+"""Columns and keys that record how long a step took or the command lines that made a file: never
+a result."""
+
+
+def _without_clock(value: object) -> object:
+    """A JSON value with `CLOCK_KEYS` dropped at every level."""
+    if isinstance(value, dict):
+        return {k: _without_clock(v) for k, v in value.items() if k not in CLOCK_KEYS}
+    if isinstance(value, list):
+        return [_without_clock(v) for v in value]
+    return value
+
+
+def _results(run: Path) -> dict[str, object]:
+    """The run's files, relative path → content: bytes, but CSV and JSON without `CLOCK_KEYS` and
+    with the run folder's path as RUN; the lock, the checkpoints and stages.json (durations) aside."""
+    results: dict[str, object] = {}
+    for path in sorted(p for p in run.rglob("*") if p.is_file()):
+        name = str(path.relative_to(run))
+        if name in (".lock", "stages.json", *CHECKPOINTS):
+            continue
+        if path.suffix == ".json":
+            results[name] = _without_clock(json.loads(path.read_text().replace(str(run), "RUN")))
+        elif path.suffix == ".csv":
+            table = pd.read_csv(path)
+            results[name] = table.drop(columns=list(CLOCK_KEYS), errors="ignore").to_csv(index=False)
+        else:
+            results[name] = path.read_bytes()
+    return results
 
 
 @pytest.mark.slow
 def test_sigterm_at_10_random_moments_then_resume_gives_the_uninterrupted_files(tmp_path):
     """`train all` with 2 workers stopped by SIGTERM 10 times, at seeded random moments of each
     (re)start, resumed each time: every stop leaves no process after 5 s, and the last resume ends
-    with exactly the files of an uninterrupted run."""
+    with the files of an uninterrupted run (`_results`: byte for byte but for durations)."""
     config = tmp_path / "small.toml"
     config.write_text("[run]\nworkers = 2\n" + SMALL)
     reference = _train(config, tmp_path / "reference", tmp_path / "reference.txt", resume=False)
@@ -138,5 +168,5 @@ def test_sigterm_at_10_random_moments_then_resume_gives_the_uninterrupted_files(
         assert "Traceback" not in log.read_text(), log.read_text()
     resumed = _train(config, run, tmp_path / "resumed.txt", resume=True)
     assert resumed.wait() == 0, (tmp_path / "resumed.txt").read_text()[-2000:]
-    assert _files(run) == _files(tmp_path / "reference")
+    assert _results(run) == _results(tmp_path / "reference")
     assert not list(run.rglob("*.partial"))
