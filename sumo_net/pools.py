@@ -39,9 +39,15 @@ class Backend:
             raise InputError(f"an address ({self.address!r}) goes with the ray backend only")
 
     def check(self) -> None:
-        """`InputError` (one line: how to install it) when the backend needs Ray and it is absent."""
-        if self.name == "ray" and importlib.util.find_spec("ray") is None:
+        """`InputError` (one line) when the backend needs Ray and it is absent (how to install it),
+        or its address does not answer (`sumo_net.ray_pool.check_address`): before anything runs."""
+        if self.name != "ray":
+            return
+        if importlib.util.find_spec("ray") is None:
             raise InputError(RAY_MISSING)
+        from sumo_net.ray_pool import check_address
+
+        check_address(self.address)
 
 
 _current = Backend()

@@ -3,20 +3,26 @@ simulation per process, and every actor is a process of its own).
 
 The work items are the local pool's (`fn(env, item)`, whole episodes), so the results are the same for
 the same seeds. Each actor keeps `IN_FLIGHT` calls queued, so it never waits for the driver between two
-episodes. An actor that dies (killed, out of memory) is replaced; the call it was running is lost
-(`WorkerError`, or `on_lost`'s result), and the calls queued behind it run again on another actor.
+episodes. An actor that dies (killed, out of memory) is replaced and the calls queued behind the one it
+was running run again; that one is the local pool's suspect: with `on_lost` it runs once more, and is
+lost (`on_lost`'s result) only if its actor dies again (without `on_lost`: `WorkerError` at once).
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
+import signal
+import socket
+import threading
 from collections import deque
 from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any, TypeVar
 
 from sumo_net.env import StopSignEnv
+from sumo_net.errors import InputError
 from sumo_net.progress import progress_bar
 from sumo_net.rollout import Case, LostItem, Policy, WorkerError, run_episode
 from sumo_net.trajectory import Trajectory
@@ -49,15 +55,70 @@ class EpisodeActor:
             self.env = None
 
 
+RAY_CLIENT_MISSING = "pip install 'ray[client]'"
+CONNECT_TIMEOUT_S = 10.0
+"""How long (s) a Ray address may take to answer a TCP connection before `connect` gives up (Ray's
+own attempts at an address where nothing answers last minutes)."""
+
+
 def connect(address: str, workers: int) -> int:
     """Join (or start, for address "") Ray; the number of actors to use: `workers`, at most the CPUs
-    the cluster has (an actor takes one CPU, and more would wait forever for one)."""
+    the cluster has (an actor takes one CPU, and more would wait forever for one).
+
+    An address that cannot be joined is `InputError` (`check_address`), as is Ray's own refusal.
+    Ray's SIGTERM handler, which `ray.init` puts in place of the command's, is put back (the
+    command's stops its pools: `apprentice.cli.main`)."""
     import ray
 
     if not ray.is_initialized():
+        check_address(address)
+        sigterm = signal.getsignal(signal.SIGTERM)
         local = {"num_cpus": max(workers, os.cpu_count() or 1)} if not address else {}
-        ray.init(address=address or None, include_dashboard=False, logging_level="warning", **local)
+        try:
+            ray.init(address=address or None, include_dashboard=False, logging_level="warning", **local)
+        except (ConnectionError, ValueError, RuntimeError) as error:  # Ray's refusals: one line
+            raise _address_error(address, error) from error
+        finally:
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGTERM, sigterm)
     return max(1, min(workers, int(ray.cluster_resources().get("CPU", 1))))
+
+
+def _address_error(address: str, error: Exception) -> InputError:
+    return InputError(f"Ray address {address!r}: {' '.join(str(error).split())}")
+
+
+def check_address(address: str) -> None:
+    """`InputError`, one line naming `address`, unless a Ray cluster there answers a TCP connection
+    within `CONNECT_TIMEOUT_S` (Ray's own attempts where nothing answers last minutes): "" starts
+    one, nothing to check; "auto" is the one `ray start` recorded here (none: Ray's error); a
+    HOST:PORT, or ray://HOST:PORT, which needs Ray's client first."""
+    if not address:
+        return
+    try:
+        host, port = _host_port(address)
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as error:  # the socket's own (an errno), or `_host_port`'s or Ray's refusal
+        if not isinstance(error, ConnectionError) or error.errno is not None:
+            reason = error.strerror or f"no answer within {CONNECT_TIMEOUT_S:.0f} s"
+            error = ConnectionError(f"nothing answers at {host}:{port} ({reason}): no Ray cluster")
+        raise _address_error(address, error) from error
+    except ValueError as error:
+        raise _address_error(address, error) from error
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """The host and TCP port a Ray address names ("auto": the cluster `ray start` recorded here)."""
+    from ray._private.services import canonicalize_bootstrap_address
+
+    client = address.startswith("ray://")
+    if client and importlib.util.find_spec("grpc") is None:
+        raise ConnectionError(f"ray:// needs Ray's client: {RAY_CLIENT_MISSING}")
+    host_port = address.removeprefix("ray://") if client else canonicalize_bootstrap_address(address)
+    host, _, port = (host_port or "").rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError("not auto, HOST:PORT or ray://HOST:PORT")
+    return host, int(port)
 
 
 class RayPool:
@@ -73,7 +134,8 @@ class RayPool:
         self.step_length = step_length
         self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(EpisodeActor)
         self._actors = [self._new_actor() for _ in range(self.workers)]
-        ray.get([actor.ready.remote() for actor in self._actors])
+        started = [actor.ready.remote() for actor in self._actors]
+        ray.wait(started, num_returns=len(started))  # all up (one dead already: `map` replaces it)
 
     def _new_actor(self) -> Any:
         return self._actor_class.remote(self.step_length)
@@ -87,25 +149,36 @@ class RayPool:
     ) -> list[Result]:
         """`[fn(env, item) for item in items]` on the actors; results in order. The first exception
         is raised here (noted with its item); an actor that dies raises `WorkerError`, or with
-        `on_lost` fails its item alone: its result is `on_lost(item, message)`."""
+        `on_lost` fails its item alone, if it dies running it twice: its result is then
+        `on_lost(item, message)`."""
         import ray
 
         fn_ref = ray.put(fn)
         results: dict[int, Any] = {}
         todo = deque(range(len(items)))
+        suspects: set[int] = set()
         queued: dict[Any, deque] = {actor: deque() for actor in self._actors}
         with progress_bar(len(items), progress, "ep", disable=progress is None) as bar:
             try:
                 while len(results) < len(items):
                     self._fill(queued, todo, fn_ref, items)
-                    refs = [ref for calls in queued.values() for _, ref in calls]
-                    [ready], _ = ray.wait(refs, num_returns=1)
+                    heads = [calls[0][1] for calls in queued.values() if calls]  # running calls
+                    [ready], _ = ray.wait(heads, num_returns=1)
                     actor = next(a for a, calls in queued.items() if calls and calls[0][1] == ready)
                     index, _ = queued[actor].popleft()
                     try:
                         results[index] = ray.get(ready)
                     except ray.exceptions.RayActorError as error:
-                        results[index] = self._lost(actor, queued, todo, items[index], on_lost, error)
+                        self._replace(actor, queued, todo)
+                        if on_lost is None:
+                            message = f"a Ray rollout actor died (killed, out of memory): {error}"
+                            raise WorkerError(message) from error
+                        if index not in suspects:  # it may have died of something else: again
+                            suspects.add(index)
+                            todo.appendleft(index)
+                            continue
+                        message = "its Ray rollout actor died running it twice (killed, out of memory)"
+                        results[index] = on_lost(items[index], message)
                     bar.update()
             except Exception as error:
                 self._replace_actors()
@@ -122,24 +195,13 @@ class RayPool:
                 index = todo.popleft()
                 calls.append((index, actor.call.remote(fn_ref, items[index])))
 
-    def _lost(
-        self,
-        actor: Any,
-        queued: dict[Any, deque],
-        todo: deque,
-        item: Any,
-        on_lost: LostItem | None,
-        error: Exception,
-    ) -> Any:
-        """A dead actor: replace it, queue its waiting calls again, and answer its running item (the
-        first of its calls: an actor runs them in order)."""
+    def _replace(self, actor: Any, queued: dict[Any, deque], todo: deque) -> None:
+        """A dead actor: replace it and queue the calls waiting behind its running one again (an
+        actor runs its calls in order: the first was running)."""
         todo.extendleft(index for index, _ in reversed(queued.pop(actor)))
         replacement = self._new_actor()
         self._actors[self._actors.index(actor)] = replacement
         queued[replacement] = deque()
-        if on_lost is None:
-            raise WorkerError(f"a Ray rollout actor died (killed, out of memory): {error}") from error
-        return on_lost(item, "its Ray rollout actor died running it (killed, out of memory)")
 
     def _replace_actors(self) -> None:
         """Fresh actors in place of those still busy with the calls of a failed `map`."""

@@ -336,16 +336,18 @@ def evaluate(
     Into a folder that holds a finished evaluation of the same inputs (`apprentice.evaluation.rerun`)
     only the episodes whose rows have an error run again, unless `full`: the others are taken from
     there, so the tables are those of a full evaluation whenever the failures do not recur.
-    evaluation.json, the mark of a complete evaluation, is removed first and written last.
+    evaluation.json, the mark of a complete evaluation, is removed once the pool is up (a pool that
+    cannot start, a Ray address where no cluster answers, leaves the folder as it was) and written
+    last.
     """
     out = Path(out)
     start = time.perf_counter()
     fingerprint = inputs_fingerprint(run, batch, policies)
     names = [spec.name for spec in policies]
     reusable = {} if full else reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY)
-    (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
     with make_pool(workers) as pool:  # first: the workers start while the roads are prepared
+        (out / "evaluation.json").unlink(missing_ok=True)  # once the pool holds, else nothing changed
         cases, build_errors = prepare_scenarios(run, batch.cases)
         style_cases, demo_trajectories = demo_cases(run)
         items = work_items(run, policies, cases, build_errors, style_cases, reward)
