@@ -40,6 +40,10 @@ def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = Fa
             write(f)
         os.chmod(temporary, 0o644)
         os.replace(temporary, path)
+    except OSError as error:
+        if error.filename is None:  # a failed write (a full disk) names no file: name this one
+            raise OSError(error.errno, error.strerror, str(path)) from error
+        raise
     finally:
         if os.path.exists(temporary):
             os.unlink(temporary)

@@ -12,10 +12,13 @@ import argparse
 import contextlib
 import errno
 import os
+import re
+import shutil
 import signal
 import sys
 import threading
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from typing import NoReturn
 
 from apprentice.cli import demos as demos_cli
@@ -28,6 +31,7 @@ from apprentice.cli import scenario as scenario_cli
 from apprentice.cli import sweep as sweep_cli
 from apprentice.cli import train as train_cli
 from sumo_net.errors import InputError
+from sumo_net.files import PARTIAL_SUFFIX
 
 EXIT_BAD_INPUT = 2
 EXIT_OS_ERROR = 74
@@ -56,10 +60,29 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
-def os_error_line(error: OSError) -> str:
-    """One line for an operating system's error: the path(s) it names, what went wrong and its
-    errno's name (`ENOSPC`), e.g. `runs/a/demos.csv: No space left on device (ENOSPC)`."""
-    paths = [str(name) for name in (error.filename, error.filename2) if name is not None]
+TEMPORARY_NAME = re.compile(rf"\.(?P<name>.+)\.[a-z0-9_]{{8}}({re.escape(PARTIAL_SUFFIX)}(\.old)?)?")
+"""A temporary file's or staging folder's name (`.NAME.` + tempfile's 8 random characters [+ the
+suffix]): what `sumo_net.files` and the scenario builds write before renaming it to NAME."""
+
+
+def final_path(path: object) -> str:
+    """`path` with each temporary name in it (`TEMPORARY_NAME`) as the name it is renamed to: the
+    file or folder a person asked for."""
+    parts = Path(str(path)).parts
+    return str(Path(*(m["name"] if (m := TEMPORARY_NAME.fullmatch(p)) else p for p in parts)))
+
+
+def os_error_line(error: OSError, output: object = None) -> str:
+    """One line for an operating system's error: the path(s) it names (else the command's `output`,
+    when known: a write to a full disk names no file), what went wrong and its errno's name, e.g.
+    `runs/a/demos.csv: No space left on device (ENOSPC)`. A failed copy of a folder
+    (`shutil.Error`, one error per file) is told by its first file's."""
+    if isinstance(error, shutil.Error) and error.args and isinstance(error.args[0], list):
+        _source, target, why = error.args[0][0]
+        found = re.match(r"\[Errno (\d+)\] ([^:]+)", str(why))
+        error = OSError(int(found[1]), found[2], target) if found else OSError(0, str(why), target)
+    paths = [final_path(name) for name in (error.filename, error.filename2) if name is not None]
+    paths = paths or ([str(output)] if output is not None else [])
     code = errno.errorcode.get(error.errno or 0, "")
     problem = " ".join(str(error.strerror or error).split()) + (f" ({code})" if code else "")
     return ": ".join([" -> ".join(paths), problem] if paths else [problem])
@@ -114,7 +137,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             except OSError as error:  # BrokenPipeError, a reader gone, goes on to the handler below
                 if isinstance(error, BrokenPipeError):
                     raise
-                print(f"apprentice: {os_error_line(error)}", file=sys.stderr)
+                output = getattr(args, "out", None) or getattr(args, "run_dir", None)
+                print(f"apprentice: {os_error_line(error, output)}", file=sys.stderr)
                 code = EXIT_OS_ERROR
             except KeyboardInterrupt:
                 print("apprentice: interrupted", file=sys.stderr)
