@@ -86,6 +86,13 @@ _worker_step_length = 0.1
 _worker_started: Any = None
 """The pool's queue of the items its workers start (their indices): after a worker dies, the items
 started but unfinished are the ones it may have been running."""
+_worker_in_call = False
+"""Whether this worker runs an item now (`_call_in_worker`): then it is sending nothing to the pool."""
+_worker_stopping = False
+"""Set by SIGTERM: the worker runs no further item."""
+SEND_GRACE_S = 1.0
+"""How long (s) a worker told to stop outside an item waits before it exits: a result it is sending
+ends first (one cut in the middle would leave the pool's reader waiting for its rest for ever)."""
 
 
 def _init_worker(step_length: float, started: Any, parent: int) -> None:
@@ -108,11 +115,20 @@ def _init_worker(step_length: float, started: Any, parent: int) -> None:
 
 
 def _exit_on_sigterm(signum: int, _frame: Any) -> None:
-    """A worker's SIGTERM handler: close its env (its SUMO and driver files) and exit now, with the
-    code of a process ended by the signal. A task never sees it: the executor's worker loop would
-    catch an exception, send it to the parent as the task's result, and go on."""
+    """A worker's SIGTERM handler: close its env (its SUMO and driver files) and exit, with the code
+    of a process ended by the signal; at once in an item, else after `SEND_GRACE_S` (from a thread
+    of its own: the worker may be idle, or sending a result). A task never sees it: the executor's
+    worker loop would catch an exception, send it to the parent as the task's result, and go on."""
+    global _worker_stopping
+    _worker_stopping = True
+    if _worker_in_call:
+        _exit_now()
+    threading.Timer(SEND_GRACE_S, _exit_now).start()
+
+
+def _exit_now() -> None:
     _close_worker_env()
-    os._exit(128 + signum)
+    os._exit(128 + signal.SIGTERM)
 
 
 def _exit_when_orphaned(parent: int, every_s: float = 0.5, grace_s: float = 5.0) -> None:
@@ -214,10 +230,13 @@ def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any, index: int
     Any exception goes back to the parent: as itself when it pickles, else as `_portable`'s stand-in
     (chained to the original, whose traceback the parent then shows as the remote traceback).
     """
-    global _worker_env
+    global _worker_env, _worker_in_call
     if index >= 0 and _worker_started is not None:
         _worker_started.put(index)
+    _worker_in_call = True
     try:
+        if _worker_stopping:
+            _exit_now()
         _worker_env = env_for(fn, _worker_env, _worker_step_length, item)
         return fn(_worker_env, item)
     except Exception as error:
@@ -225,6 +244,8 @@ def _call_in_worker(fn: Callable[[StopSignEnv, Any], Any], item: Any, index: int
         if stand_in is error:
             raise
         raise stand_in from error
+    finally:
+        _worker_in_call = False
 
 
 class RolloutPool:
