@@ -102,8 +102,8 @@ def _init_worker(step_length: float, started: Any, parent: int) -> None:
 
     Ctrl-C reaches every process of the terminal's group; the workers ignore it (here, and from their
     start: `_sigint_ignored`) so that the parent alone stops the pool (`RolloutPool.close`). SIGTERM
-    (from the parent's pool, from `_exit_when_orphaned`, or from outside) ends a worker at once, its
-    env closed first (`_exit_on_sigterm`).
+    (from the parent's pool, from `_exit_when_orphaned`, or from outside) ends a worker, its env
+    closed first (`_exit_on_sigterm`).
     """
     global _worker_step_length, _worker_started
     _worker_step_length = step_length

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from apprentice.cli.main import EXIT_OS_ERROR, main
+from apprentice.cli.main import main
+from apprentice.cli.os_errors import EXIT_OS_ERROR
 from apprentice.report.build import REPORT_MARKER
 from sumo_net.build import BUILD_MARKER
 from sumo_net.family_folder import FAMILY_MARKER
