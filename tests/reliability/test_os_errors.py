@@ -104,12 +104,13 @@ def faulty_path(fault: str, tmp_path: Path) -> Path:
 
 def assert_os_error(result: subprocess.CompletedProcess, fault: str, path: Path) -> str:
     """Exit code 74, no traceback, one error line (after any progress lines) naming `path` (or a
-    path in it) and `fault`; returns the line."""
+    path in it, by the name asked for, never a temporary one) and `fault`; returns the line."""
     errors = [line for line in result.stderr.splitlines() if line.startswith("apprentice:")]
     assert result.returncode == EXIT_OS_ERROR, (result.returncode, result.stderr)
     assert "Traceback" not in result.stderr and len(errors) == 1, result.stderr
     faults = ("EACCES", "EPERM") if fault == "EACCES" else (fault,)
     assert str(path) in errors[0] and any(f"({name})" in errors[0] for name in faults), errors[0]
+    assert "/." not in errors[0], errors[0]  # a temporary name stands as its final one
     return errors[0]
 
 
