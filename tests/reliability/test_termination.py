@@ -54,19 +54,24 @@ def assert_none_left(session: int, within_s: float = GONE_WITHIN_S) -> None:
 
 
 def start(args: list[str], log: Path, **popen: object) -> subprocess.Popen:
-    """`apprentice args…` in a session of its own (its pid is the session id), stderr to `log`."""
-    with log.open("w") as stderr:
+    """`apprentice args…` in a session of its own (its pid is the session id), its output (stdout
+    and stderr) to `log`."""
+    with log.open("w") as output:
         return subprocess.Popen(
-            [sys.executable, "-m", "apprentice.cli", *args], stderr=stderr, stdout=subprocess.DEVNULL,
+            [sys.executable, "-m", "apprentice.cli", *args], stderr=output, stdout=output,
             env=dict(os.environ, PYTHONPATH=str(ROOT)), start_new_session=True, **popen,
         )  # fmt: skip
 
 
 def wait_for(process: subprocess.Popen, log: Path, pattern: str, limit_s: float = 60.0) -> None:
-    """Until `pattern` shows in the log (the command still running)."""
+    """Until `pattern` shows in the log (fails if the command ends, or `limit_s` passes, first)."""
     deadline = time.monotonic() + limit_s
     while not re.search(pattern, log.read_text()):
-        assert process.poll() is None and time.monotonic() < deadline, log.read_text()
+        ended = process.poll() is not None
+        assert not ended or re.search(pattern, log.read_text()), log.read_text()
+        assert ended or time.monotonic() < deadline, log.read_text()
+        if ended:
+            return
         time.sleep(0.1)
 
 
@@ -150,22 +155,25 @@ def _results(run: Path) -> dict[str, object]:
 @pytest.mark.slow
 def test_sigterm_at_10_random_moments_then_resume_gives_the_uninterrupted_files(tmp_path):
     """`train all` with 2 workers stopped by SIGTERM 10 times, at seeded random moments of each
-    (re)start, resumed each time: every stop leaves no process after 5 s, and the last resume ends
-    with the files of an uninterrupted run (`_results`: byte for byte but for durations)."""
+    (re)start once its stages begin (its first line), resumed each time: every stop is one line, exit
+    code 143, leaves no process after 5 s (before: the parent died at once, its workers alive, and
+    the multiprocessing resource tracker warned of leaked semaphores), and the last resume ends with
+    the files of an uninterrupted run (`_results`: byte for byte but for durations)."""
     config = tmp_path / "small.toml"
     config.write_text("[run]\nworkers = 2\n" + SMALL)
     reference = _train(config, tmp_path / "reference", tmp_path / "reference.txt", resume=False)
     assert reference.wait() == 0, (tmp_path / "reference.txt").read_text()[-2000:]
-    run, moments = tmp_path / "stopped", random.Random(25).sample(range(10, 120), 10)
+    run, moments = tmp_path / "stopped", random.Random(25).sample(range(5, 80), 10)
     for attempt, tenths in enumerate(moments):
         log = tmp_path / f"attempt-{attempt}.txt"
         process = _train(config, run, log, resume=attempt > 0)
+        wait_for(process, log, r"(?m)^\[", limit_s=120.0)
         time.sleep(tenths / 10)
         if process.poll() is not None:  # it finished before this moment
             break
-        code = stop(process, signal.SIGTERM)
-        assert code in (128 + signal.SIGTERM, -signal.SIGTERM), (attempt, code, log.read_text())
-        assert "Traceback" not in log.read_text(), log.read_text()
+        code, text = stop(process, signal.SIGTERM), log.read_text()
+        assert code == 128 + signal.SIGTERM and "apprentice: terminated" in text, (attempt, code, text)
+        assert "Traceback" not in text and "leaked" not in text, text
     resumed = _train(config, run, tmp_path / "resumed.txt", resume=True)
     assert resumed.wait() == 0, (tmp_path / "resumed.txt").read_text()[-2000:]
     assert _results(run) == _results(tmp_path / "reference")
