@@ -339,7 +339,9 @@ def evaluate(
     Into a folder that holds a finished evaluation of the same inputs (`apprentice.evaluation.rerun`)
     only the episodes whose rows have an error run again, unless `full`: the others are taken from
     there, so the tables are those of a full evaluation whenever the failures do not recur.
-    evaluation.json, the mark of a complete evaluation, is removed first and written last.
+    evaluation.json, the mark of a complete evaluation, is removed once the pool is up (a pool that
+    cannot start, a Ray address where no cluster answers, leaves the folder as it was) and written
+    last.
 
     It holds the run's lock (`apprentice.pipeline.run_lock`, waiting for another writer of the run)
     and the lock of `out` (`.NAME.lock` beside it), and writes only into a folder that is new, empty
@@ -365,9 +367,9 @@ def _evaluate(
     fingerprint = inputs_fingerprint(run, batch, policies)
     names = [spec.name for spec in policies]
     reusable = {} if full else reusable_results(out, fingerprint, names, DEMOS_NAME, REFERENCE_KEY)
-    (out / "evaluation.json").unlink(missing_ok=True)
     reward = run_reward(run)
     with make_pool(workers) as pool:  # first: the workers start while the roads are prepared
+        (out / "evaluation.json").unlink(missing_ok=True)  # once the pool holds, else nothing changed
         cases, build_errors = prepare_scenarios(run, batch.cases)
         style_cases, demo_trajectories = demo_cases(run)
         items = work_items(run, policies, cases, build_errors, style_cases, reward)

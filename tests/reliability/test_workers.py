@@ -79,6 +79,7 @@ def _project_exception_classes() -> set[type]:
 
 
 def _examples() -> list[BaseException]:
+    from apprentice.cli.main import Terminated
     from irl.demos.dataset import DemoError
     from sumo_net.backend import DisplayError
     from sumo_net.env_inputs import EnvClosedError, ResetNeededError
@@ -92,6 +93,7 @@ def _examples() -> list[BaseException]:
         DisplayError("render_mode 'human' needs a display"),
         EnvClosedError("step() on a closed env"),
         ResetNeededError("step() before reset()"),
+        Terminated(),
     ]
 
 
