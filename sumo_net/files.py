@@ -44,11 +44,21 @@ def is_safe_name(name: object) -> bool:
     return isinstance(name, str) and SAFE_NAME.fullmatch(name) is not None
 
 
+def make_folder(folder: Path) -> None:
+    """`folder` and its parents made where missing (`mkdir -p`). A name on the way that exists but
+    is no folder raises the error that says why (a symbolic link loop: ELOOP), not mkdir's EEXIST."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as error:
+        os.stat(error.filename)  # raises ELOOP for a link loop; a plain file is EEXIST below
+        raise
+
+
 def atomic_write(path: str | Path, write: Callable[[IO], Any], binary: bool = False) -> Path:
     """Call `write(file)` on a temporary file beside `path` (text, or bytes when `binary`: numpy's
     savez, torch.save, a figure), then rename it to `path`; on failure nothing is left behind."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(path.parent)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=PARTIAL_SUFFIX, dir=path.parent)
     try:
         with os.fdopen(handle, "wb") if binary else os.fdopen(handle, "w", newline="") as f:
@@ -107,7 +117,7 @@ def locked(path: str | Path, wait: bool, what: str, beside: bool = False) -> Ite
     `what` and the holder's pid (a pipeline: one run at a time). Re-entrant within a thread.
     """
     lock = lock_path(path, beside)
-    lock.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(lock.parent)
     key = lock.resolve()
     held = _held.__dict__.setdefault("paths", set())
     if key in held:
@@ -191,7 +201,9 @@ def check_owned(
     out = Path(out)
     if out.is_symlink():
         raise InputError(f"{out}: is a symbolic link: {what} neither writes through it nor replaces it")
-    if not out.exists():
+    try:
+        out.stat()  # not `exists()`, which takes a link loop or a path too long for a missing folder
+    except FileNotFoundError:
         return
     if not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder: not replaced")
@@ -209,7 +221,7 @@ def claim_folder(
     """A folder written in place (an evaluation, a sweep): `check_owned`, then made and marked."""
     out = Path(out)
     check_owned(out, marker, what, legacy)
-    out.mkdir(parents=True, exist_ok=True)
+    make_folder(out)
     (out / marker).touch()
     return out
 
@@ -224,7 +236,7 @@ def write_folder(out: str | Path, write: Callable[[Path], Any], marker: str, wha
     """
     out = Path(out)
     check_owned(out, marker, what or "this command")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(out.parent)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=PARTIAL_SUFFIX, dir=out.parent))
     try:
         result = write(staging)

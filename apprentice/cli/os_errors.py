@@ -18,11 +18,18 @@ TEMPORARY_NAME = re.compile(rf"\.(?P<name>.+)\.[a-z0-9_]{{8}}({re.escape(PARTIAL
 suffix]): what `sumo_net.files` and the scenario builds write before renaming it to NAME."""
 
 
+LOCK_NAME = re.compile(r"\.(?P<name>.+)\.lock")
+"""The lock file of NAME (`sumo_net.files.lock_path`): `.NAME.lock` beside it."""
+
+
 def final_path(path: object) -> str:
-    """`path` with each temporary name in it (`TEMPORARY_NAME`) as the name it is renamed to: the
-    file or folder a person asked for."""
-    parts = Path(str(path)).parts
-    return str(Path(*(m["name"] if (m := TEMPORARY_NAME.fullmatch(p)) else p for p in parts)))
+    """`path` with each temporary name in it (`TEMPORARY_NAME`) as the name it is renamed to, and a
+    lock file (`LOCK_NAME`, or `.lock` in a folder) as what it locks: the file or folder a person
+    asked for."""
+    parts = [p for p in Path(str(path)).parts if p != ".lock"]
+    pattern = (TEMPORARY_NAME, LOCK_NAME)
+    named = [next((m["name"] for r in pattern if (m := r.fullmatch(p))), p) for p in parts]
+    return str(Path(*named))
 
 
 def os_error_line(error: OSError, output: object = None) -> str:
