@@ -8,7 +8,6 @@ Torch is imported only to read or write the `.pt` file.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from irl.mlp_forward import Layers, mlp_forward, mlp_forward_batch
 from irl.policy_features import DEFAULT_CONFIG as DEFAULT_FEATURES
 from irl.policy_features import NAMES as FEATURE_NAMES
 from irl.policy_features import (
@@ -29,29 +29,15 @@ from sumo_net.files import atomic_write
 N_FEATURES = len(FEATURE_NAMES)
 """Size of the actor's input φ(s) (the critic's is this plus the pedal)."""
 
-Layers = list[tuple[np.ndarray, np.ndarray]]
-"""An MLP's (weight (out, in), bias (out,)) pairs, in order."""
-
 
 def actor_forward(layers: Layers, phi: list[float] | np.ndarray) -> float:
     """μ(φ) in numpy for one state: ReLU layers, tanh at the end; φ (9,) → pedal in [-1, 1]."""
-    x = np.asarray(phi, dtype=np.float64)
-    for w, b in layers[:-1]:
-        x = np.maximum(w @ x + b, 0.0)
-    w, b = layers[-1]
-    return math.tanh(float(w[0] @ x + b[0]))
+    return mlp_forward(layers, phi, squash=True)
 
 
 def actor_forward_batch(layers: Layers, phi: np.ndarray) -> np.ndarray:
-    """μ(φ) for a batch (M, 9) → (M,), each row exactly `actor_forward`'s: a stacked matmul runs one
-    matrix-vector product per row, with the summation order of the single product (a plain (M, 9) @
-    (9, h) would not), and tanh is `math`'s (numpy's differs in the last bit)."""
-    x = np.asarray(phi, dtype=np.float64)
-    for w, b in layers[:-1]:
-        x = np.maximum(np.matmul(w, x[:, :, None])[:, :, 0] + b, 0.0)
-    w, b = layers[-1]
-    z = np.matmul(x[:, None, :], w[0][:, None])[:, 0, 0] + b[0]
-    return np.array([math.tanh(value) for value in z.tolist()])
+    """μ(φ) for a batch (M, 9) → (M,), each row exactly `actor_forward`'s."""
+    return mlp_forward_batch(layers, phi, squash=True)
 
 
 POLICY_FORMAT = "apprentice-drive ddpg policy"

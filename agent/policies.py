@@ -1,4 +1,4 @@
-"""Loading any trained policy by its file: `.npz` linear-Gaussian (expert, REINFORCE), `.pt` DDPG."""
+"""Loading any trained policy by its file: `.npz` Gaussian (expert, REINFORCE), `.pt` DDPG."""
 
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ def load_policy(path: str | Path) -> Policy:
     """
     path = Path(path)
     if path.suffix == ".npz":
-        from irl.policy import LinearGaussianPolicy
+        from irl.policy_io import load_gaussian_policy
 
-        return LinearGaussianPolicy.load(path).greedy()
+        return load_gaussian_policy(path).greedy()
     if path.suffix == ".pt":
         from agent.actor import DDPGPolicy
 

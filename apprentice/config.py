@@ -92,15 +92,22 @@ class DemosSection:
 
 @dataclass(frozen=True)
 class ExpertSection:
-    """`[expert]`: fit θ_E on the `good` episodes or on `all`."""
+    """`[expert]`: fit θ_E on the `good` episodes or on `all`, in the `policy` class `linear` (the
+    paper's) or `mlp` (`hidden` layers' widths, the fit's `seed`): `irl.policy_io.ExpertClass`."""
 
     fit_on: str = "good"
+    policy: str = "linear"
+    hidden: tuple[int, ...] = (64, 64)
+    seed: int = 0
 
     def __post_init__(self) -> None:
         from irl.expert_fit import FIT_ON
 
         if self.fit_on not in FIT_ON:
             raise ValueError(f"fit_on must be one of {', '.join(FIT_ON)}, got {self.fit_on!r}")
+        from irl.policy_io import ExpertClass
+
+        ExpertClass(self.policy, self.hidden, self.seed)  # its checks
 
 
 @dataclass(frozen=True)

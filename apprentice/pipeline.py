@@ -104,9 +104,13 @@ def stage_demos(run: Run) -> None:
 
 def stage_policy(run: Run) -> None:
     from irl.expert_fit import fit_checked_expert
+    from irl.policy_io import ExpertClass
 
     c = run.config["expert"]
-    expert = fit_checked_expert(run.path("demos.csv"), c["fit_on"], run.workers, run.scenarios)
+    policy_class = ExpertClass(c["policy"], tuple(c["hidden"]), c["seed"])
+    expert = fit_checked_expert(
+        run.path("demos.csv"), c["fit_on"], run.workers, run.scenarios, policy_class
+    )
     expert.policy.save(run.path("expert_policy.npz"))
     write_csv(run.path("expert_check.csv"), expert.check)
     verdict = "passes" if expert.passes else "fails"

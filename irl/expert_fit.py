@@ -35,6 +35,7 @@ from scipy.special import log_ndtr
 from irl.demos.dataset import DemoSet, check_recorded_scenario, recorded_roads
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_from_rows
+from irl.policy_io import LINEAR, ExpertClass, GaussianPolicy
 from sumo_net.errors import InputError
 from sumo_net.pools import make_pool
 from sumo_net.rollout import Case, RolloutPool
@@ -104,12 +105,12 @@ def fit_linear_gaussian(
     theta = to_theta @ beta
     mean = phi @ theta
     bounds = (float(clip[0]), float(clip[1])) if clip is not None else (-np.inf, np.inf)
-    log_likelihood = float(np.sum(_censored_log_likelihood(actions, mean, sigma, lower, upper, bounds)))
+    log_likelihood = float(np.sum(censored_log_likelihood(actions, mean, sigma, lower, upper, bounds)))
     return LinearGaussianFit(
         theta=theta,
         sigma=float(sigma),
         log_likelihood=log_likelihood,
-        r2=_r2(actions, mean),
+        r2=r2_score(actions, mean),
         n=int(actions.size),
         n_censored=int(np.count_nonzero(lower | upper)),
     )
@@ -169,7 +170,7 @@ def _least_squares(basis: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, 
     return beta, sigma
 
 
-def _censored_log_likelihood(
+def censored_log_likelihood(
     actions: np.ndarray,
     mean: np.ndarray,
     sigma: float,
@@ -216,7 +217,7 @@ def _tobit(
     def negative_mean_log_likelihood(x: np.ndarray) -> tuple[float, np.ndarray]:
         beta, sigma = x[:-1], np.exp(x[-1])
         mean = basis @ beta
-        value = _censored_log_likelihood(actions, mean, sigma, lower, upper, bounds).sum()
+        value = censored_log_likelihood(actions, mean, sigma, lower, upper, bounds).sum()
         d_mean = np.empty(n)
         d_log_sigma = np.empty(n)
         z = (actions[interior] - mean[interior]) / sigma
@@ -249,7 +250,7 @@ def _tobit(
     return result.x[:-1], float(np.exp(result.x[-1]))
 
 
-def _r2(actions: np.ndarray, mean: np.ndarray) -> float:
+def r2_score(actions: np.ndarray, mean: np.ndarray) -> float:
     """Coefficient of determination of the fitted means on the recorded actions."""
     total = float(np.sum((actions - actions.mean()) ** 2))
     if total == 0.0:
@@ -259,7 +260,7 @@ def _r2(actions: np.ndarray, mean: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class ExpertFit:
-    policy: LinearGaussianPolicy
+    policy: GaussianPolicy
     log_likelihood: float
     r2: float
     rows: int
@@ -268,32 +269,49 @@ class ExpertFit:
 
 
 def fit_expert(
-    demos: DemoSet, fit_on: str = "good", features: PolicyFeatureConfig = DEFAULT_CONFIG
+    demos: DemoSet,
+    fit_on: str = "good",
+    features: PolicyFeatureConfig = DEFAULT_CONFIG,
+    policy_class: ExpertClass = LINEAR,
 ) -> ExpertFit:
-    """θ_E, σ by (censored) maximum likelihood on the good episodes (`good`) or on all (`all`)."""
+    """θ_E, σ by (censored) maximum likelihood on the good episodes (`good`) or on all (`all`), in the
+    linear class or the MLP class (`irl.mlp_fit`, early stopping on held-out episodes)."""
     if fit_on not in FIT_ON:
         raise ValueError(f"fit_on must be one of {FIT_ON}")
     rows = demos.rows if fit_on == "all" else demos.rows[demos.rows["label"] == "good"]
     if rows.empty:
         raise ValueError(f"no {fit_on} episodes to fit on")
-    fit = fit_linear_gaussian(
-        features_from_rows(rows, features), rows["pedal"].to_numpy(), clip=(-1.0, 1.0)
-    )
-    info = {
-        "fit_on": fit_on,
-        "log_likelihood": fit.log_likelihood,
-        "r2": fit.r2,
-        "rows": fit.n,
-        "censored": fit.n_censored,
+    actions = rows["pedal"].to_numpy()
+    info: dict = {"fit_on": fit_on, "policy_class": policy_class.policy}
+    if policy_class.policy == "mlp":
+        from irl.mlp_fit import fit_mlp_gaussian
+        from irl.mlp_policy import inputs_from_rows
+
+        found = fit_mlp_gaussian(
+            inputs_from_rows(rows, features), actions, rows["episode"].to_numpy(),
+            policy_class.hidden, policy_class.seed, features=features,
+        )  # fmt: skip
+        policy, log_likelihood, r2 = found.policy, found.log_likelihood, found.r2
+        info |= {"hidden": list(policy_class.hidden), "seed": policy_class.seed, "steps": found.steps}
+    else:
+        fit = fit_linear_gaussian(features_from_rows(rows, features), actions, clip=(-1.0, 1.0))
+        policy = LinearGaussianPolicy(fit.theta, fit.sigma, features)
+        log_likelihood, r2 = fit.log_likelihood, fit.r2
+    censored = int(np.count_nonzero(np.abs(actions) >= 1.0))
+    info |= {
+        "log_likelihood": log_likelihood,
+        "r2": r2,
+        "rows": len(rows),
+        "censored": censored,
         "episodes": int(rows["episode"].nunique()),
         "demos": ", ".join(road["scenario"] for road in recorded_roads(demos.meta)),
     }
-    policy = LinearGaussianPolicy(fit.theta, fit.sigma, features, info=info)
-    return ExpertFit(policy, fit.log_likelihood, fit.r2, fit.n, info["episodes"], fit.n_censored)
+    policy = replace(policy, info=info)
+    return ExpertFit(policy, log_likelihood, r2, len(rows), info["episodes"], censored)
 
 
 def stop_check(
-    policy: LinearGaussianPolicy,
+    policy: GaussianPolicy,
     pool: RolloutPool,
     scenario: str | Sequence[str] | None = None,
     speeds_kmh: Sequence[float] = CHECK_SPEEDS_KMH,
@@ -338,7 +356,7 @@ class CheckedExpert:
     """The MLE fit, its policy with the stop check recorded in `info`, and the check's table."""
 
     fit: ExpertFit
-    policy: LinearGaussianPolicy
+    policy: GaussianPolicy
     check: pd.DataFrame
 
     @property
@@ -347,7 +365,11 @@ class CheckedExpert:
 
 
 def fit_checked_expert(
-    demos_path: Path, fit_on: str, workers: int, scenario: str | Sequence[str] | None = None
+    demos_path: Path,
+    fit_on: str,
+    workers: int,
+    scenario: str | Sequence[str] | None = None,
+    policy_class: ExpertClass = LINEAR,
 ) -> CheckedExpert:
     """θ_E fitted on the set at `demos_path`, then the paper's stop check (steps 4–5) on `scenario`
     (one folder or several; default: the demonstrations' own roads, every one of them): the one
@@ -355,7 +377,7 @@ def fit_checked_expert(
     demos = DemoSet.load(demos_path)
     recorded = check_recorded_scenario(demos_path, demos.meta)
     try:
-        fit = fit_expert(demos, fit_on)
+        fit = fit_expert(demos, fit_on, policy_class=policy_class)
     except ValueError as error:
         raise InputError(f"{demos_path}: {error}") from None
     with make_pool(workers) as pool:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from irl.demos.dataset import DemoSet, recorded_roads
-from irl.policy import LinearGaussianPolicy
+from irl.policy_io import GaussianPolicy
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
 from sumo_net.env import STATE_FIELDS
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
@@ -60,7 +60,7 @@ def episode_rows(trajectory: Trajectory) -> dict[str, np.ndarray]:
 
 def inputs_from_episodes(
     episodes: Sequence[Trajectory],
-    policy: LinearGaussianPolicy,
+    policy: GaussianPolicy,
     feature_set: str,
     config: RewardConfig = DEFAULT_CONFIG,
     gamma: float = GIRL_GAMMA,
@@ -95,7 +95,7 @@ def rollout_cases(demos: DemoSet, seed: int = 0, episodes: int | None = None) ->
 
 def girl_inputs(
     demos: DemoSet,
-    policy: LinearGaussianPolicy,
+    policy: GaussianPolicy,
     feature_set: str,
     source: str = "demos",
     config: RewardConfig = DEFAULT_CONFIG,

@@ -111,6 +111,8 @@ class LinearGaussianPolicy(FeatureBatching):
             raise InputError(f"{path}: no such policy file")
         try:
             with np.load(path, allow_pickle=False) as data:
+                if "policy_class" in data:
+                    raise InputError(f"{path}: holds a {data['policy_class']} policy, not a linear one")
                 if tuple(data["feature_names"]) != NAMES:
                     raise InputError(
                         f"{path}: policy features {tuple(data['feature_names'])} differ from ours"

@@ -20,7 +20,7 @@ import pandas as pd
 from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.girl import ESTIMATORS, GirlResult, recover
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
-from irl.policy import LinearGaussianPolicy
+from irl.policy_io import load_gaussian_policy
 from irl.reward_features import (
     DEFAULT_CONFIG,
     FEATURE_NAMES,
@@ -121,7 +121,7 @@ def fit_reward(
 
     demos = DemoSet.load(demos_path)
     check_recorded_scenario(demos_path, demos.meta)
-    policy = LinearGaussianPolicy.load(policy_path) if policy_path else fit_expert(demos).policy
+    policy = load_gaussian_policy(policy_path) if policy_path else fit_expert(demos).policy
     with make_pool(workers if settings.source == "rollouts" else 0) as pool:
         inputs = girl_inputs(
             demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed
