@@ -1,5 +1,6 @@
 """REINFORCE from the expert (the paper's section IV-D): the linear-Gaussian policy on φ(s), started at
-θ_E, improved on the reward r = ωᵀϕ(s) with the G(PO)MDP gradient.
+θ_E, improved on the reward r = ωᵀϕ(s) with the G(PO)MDP gradient. An MLP expert (`irl.mlp_policy`) is
+improved on its last layer θ = (w, b), its hidden layers held: the same linear machinery on [h(x), 1].
 
 Per iteration: 50 trajectories of the stochastic policy (σ held fixed) on the rollout workers, the
 policy gradient ∇θ E[Σ_t γ^t r_t] by G(PO)MDP with its variance-minimising baseline — the very
@@ -17,18 +18,16 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from irl.girl import jacobian
-from irl.girl_inputs import pad
-from irl.policy import LinearGaussianPolicy, gaussian_score
-from irl.policy_features import features_from_rows
+from irl.girl_inputs import episode_rows, pad
+from irl.policy_io import GaussianPolicy
 from irl.reward import Reward
-from sumo_net.env import STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
 from sumo_net.pools import make_pool
@@ -166,7 +165,7 @@ class Adam:
 
 def policy_gradient(
     trajectories: list[Trajectory],
-    policy: LinearGaussianPolicy,
+    policy: GaussianPolicy,
     reward: Reward,
     gamma: float,
     groups: np.ndarray | None = None,
@@ -176,9 +175,7 @@ def policy_gradient(
     `groups` (N,): episodes with equal labels (the same start) share a baseline."""
     scores, rewards = [], []
     for trajectory in trajectories:
-        rows = {name: trajectory.states[:-1, i] for i, name in enumerate(STATE_FIELDS)}
-        phi = features_from_rows(rows, policy.features)
-        scores.append(gaussian_score(phi, trajectory.pedal, policy.theta, policy.sigma))
+        scores.append(policy.scores(episode_rows(trajectory)))
         rewards.append(reward.rewards(trajectory, gamma)[:, None])
     padded_scores, mask = pad(scores)
     padded_rewards, _ = pad(rewards)
@@ -199,11 +196,11 @@ def _converged(log: list[dict], config: ReinforceConfig) -> bool:
 def train_reinforce(
     config: ReinforceConfig,
     reward: Reward,
-    expert: LinearGaussianPolicy,
+    expert: GaussianPolicy,
     out_dir: str | Path,
     resume: bool = False,
     progress: bool = True,
-) -> tuple[LinearGaussianPolicy, pd.DataFrame]:
+) -> tuple[GaussianPolicy, pd.DataFrame]:
     """Improve the expert's policy on `reward`; writes config, log and checkpoints to `out_dir`.
 
     Files in `out_dir`: `config.json`, `reinforce_state.npz` (θ, Adam's state and the log, after every
@@ -213,7 +210,7 @@ def train_reinforce(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     state_file = out / "reinforce_state.npz"
-    policy = LinearGaussianPolicy(expert.theta, config.sigma, expert.features, info={"init": "theta_E"})
+    policy = replace(expert, sigma=config.sigma, deterministic=False, info={"init": "theta_E"})
     adam = Adam(len(policy.theta), config.learning_rate)
     log: list[dict] = []
     if resume and state_file.exists():
@@ -244,7 +241,7 @@ def train_reinforce(
 
 def _iteration(
     pool: RolloutPool,
-    policy: LinearGaussianPolicy,
+    policy: GaussianPolicy,
     reward: Reward,
     config: ReinforceConfig,
     iteration: int,
@@ -273,13 +270,11 @@ def _iteration(
 
 
 def _trained_policy(
-    policy: LinearGaussianPolicy, log: list[dict], config: ReinforceConfig, reward: Reward
-) -> LinearGaussianPolicy:
+    policy: GaussianPolicy, log: list[dict], config: ReinforceConfig, reward: Reward
+) -> GaussianPolicy:
     """The final policy with how it was trained in its `info` (`reinforce_policy.npz`)."""
-    return LinearGaussianPolicy(
-        policy.theta,
-        policy.sigma,
-        policy.features,
+    return replace(
+        policy,
         info={
             "algorithm": "REINFORCE",
             "iterations": len(log),
@@ -291,14 +286,14 @@ def _trained_policy(
 
 
 def _load_checkpoint(
-    path: Path, policy: LinearGaussianPolicy, adam: Adam
-) -> tuple[LinearGaussianPolicy, list[dict]]:
+    path: Path, policy: GaussianPolicy, adam: Adam
+) -> tuple[GaussianPolicy, list[dict]]:
     """`policy` at the checkpoint's θ, and its log; Adam's state is restored in place."""
     with np.load(path, allow_pickle=False) as state:
         adam.m, adam.v, adam.t = state["m"], state["v"], int(state["t"])
         return policy.with_theta(state["theta"]), json.loads(str(state["log"]))
 
 
-def _checkpoint(path: Path, policy: LinearGaussianPolicy, adam: Adam, log: list[dict]) -> None:
+def _checkpoint(path: Path, policy: GaussianPolicy, adam: Adam, log: list[dict]) -> None:
     arrays = {"theta": policy.theta, "m": adam.m, "v": adam.v, "t": adam.t, "log": json.dumps(log)}
     atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)

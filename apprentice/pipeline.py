@@ -134,12 +134,12 @@ def stage_girl(run: Run) -> None:
 
 def stage_reinforce(run: Run, resume: bool = False) -> None:
     from agent.reinforce import ReinforceConfig, train_reinforce
-    from irl.policy import LinearGaussianPolicy
+    from irl.policy_io import load_gaussian_policy
     from irl.reward import Reward
 
     config = ReinforceConfig(**run.config["reinforce"], workers=run.workers, scenario=run.roads)
     reward = Reward.from_girl(run.path("girl.json"))
-    expert = LinearGaussianPolicy.load(run.path("expert_policy.npz"))
+    expert = load_gaussian_policy(run.path("expert_policy.npz"))
     _, log = train_reinforce(config, reward, expert, run.path("reinforce"), resume=resume)
     from apprentice.report.figures import reinforce_curves
 

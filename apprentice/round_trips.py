@@ -33,6 +33,7 @@ from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
 from irl.girl import reward_weights
 from irl.girl_inputs import GIRL_GAMMA, girl_inputs, inputs_from_episodes
+from irl.policy_io import LINEAR, ExpertClass
 from irl.reward import Reward
 from irl.reward_fit import fit_girl
 from sumo_net.env import DEFAULT_SCENARIO
@@ -78,18 +79,25 @@ def make_demos(
 
 
 def reward_round_trip(
-    pool: RolloutPool, out: Path, iterations: int, samples: int, seed: int
+    pool: RolloutPool,
+    out: Path,
+    iterations: int,
+    samples: int,
+    seed: int,
+    policy_class: ExpertClass = LINEAR,
+    feature_sets: tuple[str, ...] = ("paper", "smooth"),
 ) -> pd.DataFrame:
-    """ω* → REINFORCE → samples → GIRL → ω̂, for both feature sets.
+    """ω* → REINFORCE → samples → GIRL → ω̂, for each feature set, the expert (REINFORCE's start) fitted
+    in `policy_class` (an MLP's REINFORCE and GIRL work on its last layer).
 
     REINFORCE runs all `iterations` with a baseline per start speed: GIRL assumes a stationary
     expert, and both the convergence rule (which stops at the first plateau) and one baseline for
     all starts (far more gradient noise, `bench/girl_study.md`) leave the policy far from it. The
     samples come from the same start speeds, and GIRL gets a baseline per start speed too."""
     demos, _ = make_demos(pool, "normal", 150, seed)
-    expert = fit_expert(demos, "good").policy
+    expert = fit_expert(demos, "good", policy_class=policy_class).policy
     records = []
-    for features in ("paper", "smooth"):
+    for features in feature_sets:
         truth = Reward(np.array(TRUE_WEIGHTS), features)
         config = ReinforceConfig(
             max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed
@@ -105,6 +113,7 @@ def reward_round_trip(
         records.append(
             {
                 "features": features,
+                "policy": policy_class.policy,
                 "true": list(TRUE_WEIGHTS),
                 "recovered": result.weights.round(3).tolist(),
                 "interval_5_95": result.intervals.round(3).tolist(),

@@ -26,20 +26,27 @@ HERE = Path(__file__).resolve().parent
 def main() -> None:
     from apprentice.report.blocks import markdown_table
     from apprentice.round_trips import ROUND_TRIP_ITERATIONS, ROUND_TRIP_SAMPLES, reward_round_trip
+    from irl.policy_io import POLICY_CLASSES, ExpertClass
     from sumo_net.pools import make_pool
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--iterations", type=int, default=ROUND_TRIP_ITERATIONS)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--policy", choices=POLICY_CLASSES, default="linear", help="the expert's class")
+    parser.add_argument("--features", nargs="+", default=["paper", "smooth"])
+    parser.add_argument("--samples", type=int, default=ROUND_TRIP_SAMPLES)
     args = parser.parse_args()
-    name = "reward_round_trip"
+    name = "reward_round_trip" + ("" if args.policy == "linear" else f"_{args.policy}")
     name += "" if args.iterations == ROUND_TRIP_ITERATIONS else f"_{args.iterations}"
+    policy_class = ExpertClass(args.policy)
     tables = []
     with tempfile.TemporaryDirectory() as scratch, make_pool(args.workers) as pool:
         for seed in args.seeds:
             out = Path(scratch) / str(seed)
-            table = reward_round_trip(pool, out, args.iterations, ROUND_TRIP_SAMPLES, seed)
+            table = reward_round_trip(
+                pool, out, args.iterations, args.samples, seed, policy_class, tuple(args.features)
+            )
             tables.append(table.assign(seed=seed))
     results = pd.concat(tables, ignore_index=True)
     results.to_csv(HERE / f"{name}.csv", index=False)
@@ -48,9 +55,10 @@ def main() -> None:
         "# The reward round trip",
         "",
         f"`python bench/reward_round_trip.py --seeds {' '.join(map(str, args.seeds))} --iterations "
-        f"{args.iterations}`: ω* → REINFORCE ({args.iterations} iterations, 5 starts with a "
-        "baseline each) → "
-        f"{ROUND_TRIP_SAMPLES} episodes → GIRL → ω̂, per feature set and seed; the target is a median "
+        f"{args.iterations} --policy {args.policy} --features {' '.join(args.features)} --samples "
+        f"{args.samples}`: the expert's class {args.policy} (an MLP: REINFORCE and GIRL on its last "
+        f"layer); ω* → REINFORCE ({args.iterations} iterations, 5 starts with a baseline each) → "
+        f"{args.samples} episodes → GIRL → ω̂, per feature set and seed; the target is a median "
         "L2 ‖ω̂ − ω*‖ ≤ 0.1. Residual: ‖Jω*‖ / max column, how stationary the trained policy is.",
         "",
         markdown_table(results, digits=3),

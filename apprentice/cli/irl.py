@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from apprentice.cli.flag_types import in_range, workers
+from irl.policy_io import POLICY_CLASSES
 from irl.reward_features import FEATURE_SETS
 from sumo_net.files import write_json
 from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
@@ -14,8 +15,10 @@ from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
 def _policy(args: argparse.Namespace) -> None:
     from irl.expert_fit import fit_checked_expert
     from irl.policy_features import NAMES
+    from irl.policy_io import ExpertClass
 
-    expert = fit_checked_expert(args.demos, args.fit_on, args.workers)
+    kind = ExpertClass(args.policy_class, seed=args.seed)
+    expert = fit_checked_expert(args.demos, args.fit_on, args.workers, policy_class=kind)
     expert.policy.save(args.out)
     fit, policy = expert.fit, expert.policy
     print(
@@ -23,9 +26,12 @@ def _policy(args: argparse.Namespace) -> None:
         f"{fit.rows} rows ({fit.censored} at a clip bound, censored)"
     )
     print(f"  log-likelihood {fit.log_likelihood:.1f}   R² {fit.r2:.4f}   σ {policy.sigma:.4f}")
-    for name, weight in zip(NAMES, policy.theta, strict=True):
-        print(f"  θ {name:22s} {weight:+.4f}")
-    print("stop check (deterministic θᵀφ(s), the paper's step 5):")
+    if kind.policy == "linear":
+        for name, weight in zip(NAMES, policy.theta, strict=True):
+            print(f"  θ {name:22s} {weight:+.4f}")
+    else:
+        print(f"  MLP, hidden layers {kind.hidden}, {policy.info['steps']} Adam steps (early stopping)")
+    print("stop check (the deterministic mean, the paper's step 5):")
     print(expert.check.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
     verdict = "passes" if expert.passes else "FAILS (not every start is a success)"
     print(f"the check {verdict}; wrote {args.out}")
@@ -45,7 +51,7 @@ def _fit(args: argparse.Namespace) -> None:
 
 def add_commands(irl_commands) -> None:
     """Register `policy` (and `fit`) on the `irl` command's sub-parsers."""
-    policy = irl_commands.add_parser("policy", help="fit the expert's linear-Gaussian policy (MLE)")
+    policy = irl_commands.add_parser("policy", help="fit the expert's Gaussian policy (MLE)")
     policy.add_argument("--demos", type=Path, required=True, help="demonstration CSV")
     policy.add_argument("--out", type=Path, required=True, help="expert_policy.npz to write")
     policy.add_argument(
@@ -54,6 +60,11 @@ def add_commands(irl_commands) -> None:
         default="good",
         help="episodes to fit on (default good: the fit on all fails the stop check, see README)",
     )
+    policy.add_argument(
+        "--class", dest="policy_class", choices=POLICY_CLASSES, default="linear",
+        help="policy class (default linear, the paper's; mlp: a small network, irl/mlp_policy.py)",
+    )  # fmt: skip
+    policy.add_argument("--seed", type=in_range(SEED), default=0, help="the MLP fit's seed")
     policy.add_argument("--workers", type=workers(), default=2)
     policy.set_defaults(run=_policy)
 

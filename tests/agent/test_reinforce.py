@@ -80,3 +80,26 @@ def test_trained_policy_succeeds_from_every_start(expert, tmp_path):
     with RolloutPool(workers=2) as pool:
         verdicts = [success(t) for t in pool.run(policy.greedy(), cases)]
     assert all(v.success for v in verdicts), verdicts
+
+
+def test_reinforce_from_an_mlp_expert_moves_its_last_layer_only(tmp_path):
+    """The MLP class: θ is the last layer; the hidden layers stay θ_E's, and a killed run resumes."""
+    from irl.mlp_policy import MLPGaussianPolicy
+    from irl.policy_io import ExpertClass, load_gaussian_policy
+
+    with RolloutPool(workers=2) as pool:
+        demos = make_set(pool, "normal", episodes=20, bad=0, seed=2)
+    expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp", hidden=(8,))).policy
+    policy, log = train_reinforce(short(), PAPER_REWARD, expert, tmp_path / "whole", progress=False)
+    assert isinstance(policy, MLPGaussianPolicy) and len(log) == 4
+    assert policy.theta.shape == (9,) and not np.array_equal(policy.theta, expert.theta)
+    np.testing.assert_array_equal(policy.weights[0], expert.weights[0])
+    saved = load_gaussian_policy(tmp_path / "whole" / "reinforce_policy.npz")
+    np.testing.assert_array_equal(saved.theta, policy.theta)
+    assert saved.info["algorithm"] == "REINFORCE" and saved.sigma == short().sigma
+    train_reinforce(short(max_iterations=2), PAPER_REWARD, expert, tmp_path / "killed", progress=False)
+    resumed, log_resumed = train_reinforce(
+        short(), PAPER_REWARD, expert, tmp_path / "killed", resume=True, progress=False
+    )
+    logs_equal(log, log_resumed)
+    np.testing.assert_array_equal(resumed.theta, policy.theta)

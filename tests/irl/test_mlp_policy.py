@@ -176,3 +176,16 @@ def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos):
     with RolloutPool(workers=2) as pool:
         table = stop_check(fit.policy, pool)
     assert table["success"].all(), table
+
+
+def test_girl_on_the_mlp_expert_uses_its_last_layer_scores(demos):
+    """GIRL's Jacobian over the last layer: scores (N, T, h + 1); ω on the simplex."""
+    from irl.girl_inputs import girl_inputs
+    from irl.reward_fit import fit_girl
+
+    policy = fit_expert(demos, "good", policy_class=MLP).policy
+    inputs = girl_inputs(demos, policy, "smooth", "demos")
+    assert inputs.scores.shape[::2] == (demos.n_episodes, 17)
+    result = fit_girl(inputs)
+    assert result.jacobian.shape == (17, 3)
+    assert np.all(result.weights >= 0) and np.isclose(result.weights.sum(), 1.0)
