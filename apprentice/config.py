@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from irl.mlp_policy import HIDDEN
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import SAFE_NAME_RULE, is_safe_name
 from sumo_net.ranges import DEMO_EPISODES, ROADS, SEED, START_SPEED_KMH, workers_range
@@ -97,7 +98,7 @@ class ExpertSection:
 
     fit_on: str = "good"
     policy: str = "linear"
-    hidden: tuple[int, ...] = (64, 64)
+    hidden: tuple[int, ...] = HIDDEN
     seed: int = 0
 
     def __post_init__(self) -> None:

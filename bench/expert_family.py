@@ -6,10 +6,11 @@ episodes):
 1. held-out R² of the mean pedal: the fit on four fifths of the good episodes, scored on the other
    fifth (drawn with `--seed`), on the shipped road's demonstrations and on a 50-road family's, with the
    seconds the full fit takes (all good episodes of the 150);
-2. the paper's stop check (30, 45, 60 and 70 km/h) on every road of the 12-road training family, the
+2. GIRL's cost on each class (configs/family.toml's settings);
+3. the paper's stop check (30, 45, 60 and 70 km/h) on every road of the 12-road training family, the
    expert fitted on its demonstrations, and SUMO's own driver (the `normal` preset, no draws) on the
    same starts;
-3. behaviour cloning (the expert's mean, driven greedily) on 100 cases of the seen family (50 fresh roads
+4. behaviour cloning (the expert's mean, driven greedily) on 100 cases of the seen family (50 fresh roads
    of configs/families/train.toml, starts 30-70 km/h) and of an unseen one (50 roads of
    configs/families/unseen.toml: approaches to 900 m, limits to 90 km/h, cars to 1900 kg, starts
    30-90 km/h), SUMO's driver beside.
@@ -147,6 +148,23 @@ def cloning(family12: Path, workers: int) -> pd.DataFrame:
     return pd.concat(tables, ignore_index=True)
 
 
+def girl_cost(family12: Path) -> list[dict]:
+    """GIRL as configs/family.toml runs it (smooth features, the demonstrations' gradients, G(PO)MDP,
+    100 bootstrap resamples) on each class's expert: its seconds (scores and solve) and ω."""
+    from irl.girl_inputs import girl_inputs
+    from irl.reward_fit import fit_girl
+
+    demos, rows = DemoSet.load(family12), []
+    for name, kind in CLASSES.items():
+        expert = fit_expert(demos, "good", policy_class=kind).policy
+        start = time.perf_counter()
+        result = fit_girl(girl_inputs(demos, expert, "smooth", "demos"), n_bootstrap=100, seed=0)
+        seconds = time.perf_counter() - start
+        rows.append({"class": name, "parameters": expert.theta.size, "GIRL s": seconds,
+                     "ω": result.weights.round(3).tolist()})  # fmt: skip
+    return rows
+
+
 def _summary(table: pd.DataFrame, by: list[str]) -> pd.DataFrame:
     """Successes, cases, success % and roads with every case a success, per group."""
     groups = table.groupby(by, sort=False)
@@ -170,7 +188,9 @@ def main() -> None:
     args = parser.parse_args()
     r2 = held_out_r2(args.shipped, args.seed) + held_out_r2(args.family50, args.seed)
     checks, clones = stop_checks(args.family12, args.workers), cloning(args.family12, args.workers)
-    results = {"r2": r2, "stop_check": checks.to_dict("records"), "cloning": clones.to_dict("records")}
+    girl = girl_cost(args.family12)
+    results = {"r2": r2, "girl": girl, "stop_check": checks.to_dict("records"),
+               "cloning": clones.to_dict("records")}  # fmt: skip
     (HERE / "expert_family.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
     command = (
         f"python bench/expert_family.py --shipped {args.shipped} --family12 {args.family12} "
@@ -185,6 +205,11 @@ def main() -> None:
         f"Held-out R² (a fifth of the good episodes, seed {args.seed}) and the full fit's seconds:",
         "",
         markdown_table(pd.DataFrame(r2), digits=3),
+        "",
+        "GIRL on each class's expert (fitted on the 12 roads; the MLP's on its last layer), as "
+        "configs/family.toml runs it (smooth, source demos, 100 bootstrap resamples):",
+        "",
+        markdown_table(pd.DataFrame(girl), digits=2),
         "",
         "Stop check (30, 45, 60, 70 km/h) on the 12 roads of configs/family.toml, the experts fitted "
         "on their demonstrations:",

@@ -48,6 +48,7 @@ def main() -> None:
                 pool, out, args.iterations, args.samples, seed, policy_class, tuple(args.features)
             )
             tables.append(table.assign(seed=seed))
+            print(tables[-1].to_string(index=False), flush=True)
     results = pd.concat(tables, ignore_index=True)
     results.to_csv(HERE / f"{name}.csv", index=False)
     medians = results.groupby("features")[["l2", "residual_gradient", "conditioning"]].median()

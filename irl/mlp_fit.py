@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irl.expert_fit import censored_log_likelihood, r2_score
-from irl.mlp_policy import MLPGaussianPolicy
+from irl.mlp_policy import HIDDEN, MLPGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig
 
 LEARNING_RATE = 3e-3
@@ -57,7 +57,7 @@ def fit_mlp_gaussian(
     inputs: np.ndarray,
     actions: np.ndarray,
     episodes: np.ndarray,
-    hidden: tuple[int, ...] = (64, 64),
+    hidden: tuple[int, ...] = HIDDEN,
     seed: int = 0,
     clip: tuple[float, float] = (-1.0, 1.0),
     features: PolicyFeatureConfig = DEFAULT_CONFIG,

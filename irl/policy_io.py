@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irl.mlp_policy import MLPGaussianPolicy
+from irl.mlp_policy import HIDDEN, MLPGaussianPolicy
 from irl.policy import LinearGaussianPolicy
 from sumo_net.errors import InputError
 from sumo_net.ranges import HIDDEN_WIDTH, SEED
@@ -51,7 +51,7 @@ class ExpertClass:
     layers' widths and the seed of its fit (held-out split, initial weights, minibatches)."""
 
     policy: str = "linear"
-    hidden: tuple[int, ...] = (64, 64)
+    hidden: tuple[int, ...] = HIDDEN
     seed: int = 0
 
     def __post_init__(self) -> None:

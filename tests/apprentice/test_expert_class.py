@@ -10,7 +10,7 @@ from sumo_net.errors import InputError
 
 
 def test_the_default_is_the_papers_linear_class():
-    assert defaults()["expert"] == {"fit_on": "good", "policy": "linear", "hidden": [64, 64], "seed": 0}
+    assert defaults()["expert"] == {"fit_on": "good", "policy": "linear", "hidden": [64, 16], "seed": 0}
 
 
 def test_an_mlp_expert_is_accepted():
