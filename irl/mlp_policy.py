@@ -45,8 +45,9 @@ CAP = 300.0
 INPUT_NAMES = NAMES + tuple(f"{name}_scaled" for name, _, _ in OBSERVED)
 """The 14 network inputs x(s), in order."""
 HIDDEN = (64, 16)
-"""The hidden layers' default widths: a 16-wide last layer fits as well as a 64-wide one (held-out R²
-0.956 against 0.947 on a 50-road family) and gives GIRL and REINFORCE 17 parameters, not 65."""
+"""The hidden layers' default widths. A 16-wide last layer fits as well as a 64-wide one (held-out R² on
+a 50-road family 0.93–0.96 for either, by split), drives better (behaviour cloning 99 % against 94–95 %
+on new roads) and gives GIRL and REINFORCE 17 parameters, not 65 (bench/expert_family.md)."""
 POLICY_CLASS = "mlp"
 """The `policy_class` entry of the saved file (linear files have none)."""
 
