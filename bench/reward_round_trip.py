@@ -5,8 +5,10 @@
 ‖ω̂ − ω*‖ ≤ 0.1 on both feature sets.
 
     python bench/reward_round_trip.py [--seeds 0 1 2] [--iterations 300] [--workers 2]
+        [--policy mlp] [--features smooth] [--samples 5000]
 
-Another `--iterations` writes bench/reward_round_trip_<iterations>.md and .csv.
+Another `--iterations` writes bench/reward_round_trip_<iterations>.md and .csv; `--policy mlp` (the
+expert in the MLP class, REINFORCE and GIRL on its last layer) bench/reward_round_trip_mlp[...].md.
 """
 
 from __future__ import annotations

@@ -62,6 +62,14 @@ class ExpertClass:
         HIDDEN_WIDTH.check_all("hidden", self.hidden)
         SEED.check("seed", self.seed)
 
+    @staticmethod
+    def of(policy: GaussianPolicy) -> ExpertClass:
+        """The class a fitted policy was fitted in (its `info`; linear when it does not say)."""
+        if not isinstance(policy, MLPGaussianPolicy):
+            return ExpertClass()
+        hidden = tuple(len(b) for b in policy.biases[:-1])
+        return ExpertClass("mlp", hidden, int(policy.info.get("seed", 0)))
+
 
 LINEAR = ExpertClass()
 """The default: the paper's linear class."""

@@ -20,7 +20,7 @@ import pandas as pd
 from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.girl import ESTIMATORS, GirlResult, recover
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
-from irl.policy_io import load_gaussian_policy
+from irl.policy_io import LINEAR, ExpertClass, load_gaussian_policy
 from irl.reward_features import (
     DEFAULT_CONFIG,
     FEATURE_NAMES,
@@ -87,12 +87,14 @@ def bootstrap_refit(
     seed: int = 0,
     config: RewardConfig = DEFAULT_CONFIG,
     gamma: float = GIRL_GAMMA,
+    policy_class: ExpertClass = LINEAR,
     **options,
 ) -> np.ndarray:
     """5 %–95 % bounds (q, 2) of ω over episode resamples that also refit θ_E on each resample.
 
     The fixed-θ_E bootstrap of `recover` holds the expert's policy at its full-data fit and so
-    understates the uncertainty: θ_E is itself estimated from the same episodes.
+    understates the uncertainty: θ_E is itself estimated from the same episodes. Each refit is in
+    `policy_class`, the class of the expert whose ω is bootstrapped.
     """
     from irl.expert_fit import fit_expert
 
@@ -103,7 +105,7 @@ def bootstrap_refit(
         sample = rng.integers(0, len(episodes), len(episodes))
         rows = [episodes[i] for i in sample]
         resampled = DemoSet(pd.concat(rows, ignore_index=True), demos.meta)
-        policy = fit_expert(resampled, fit_on).policy
+        policy = fit_expert(resampled, fit_on, policy_class=policy_class).policy
         chosen = [trajectories[i] for i in sample]
         inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma)
         weights.append(
@@ -135,7 +137,7 @@ def fit_reward(
         fit_on = policy.info.get("fit_on", "good")
         bounds = bootstrap_refit(
             demos, settings.features, fit_on, settings.bootstrap, settings.seed,
-            estimator=settings.estimator,
+            policy_class=ExpertClass.of(policy), estimator=settings.estimator,
         )  # fmt: skip
         summary["intervals"] = bounds.tolist()
         summary["bootstrap_mode"] = "full: θ_E refitted on each resample"

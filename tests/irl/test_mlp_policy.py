@@ -189,3 +189,10 @@ def test_girl_on_the_mlp_expert_uses_its_last_layer_scores(demos):
     result = fit_girl(inputs)
     assert result.jacobian.shape == (17, 3)
     assert np.all(result.weights >= 0) and np.isclose(result.weights.sum(), 1.0)
+
+
+def test_a_fitted_policy_names_its_class():
+    """What GIRL's full bootstrap refits in: the expert's own class, widths and seed."""
+    policy = MLPGaussianPolicy(random_policy().weights, random_policy().biases, 0.1, info={"seed": 7})
+    assert ExpertClass.of(policy) == ExpertClass("mlp", (8, 6), 7)
+    assert ExpertClass.of(LinearGaussianPolicy(np.ones(9), 0.1)) == ExpertClass()
