@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,12 +22,20 @@ from irl.expert_fit import censored_log_likelihood, r2_score
 from irl.mlp_policy import HIDDEN, MLPGaussianPolicy
 from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig
 
+if TYPE_CHECKING:
+    import torch
+
+Rows = tuple["torch.Tensor", "torch.Tensor"]
+"""Inputs (n, k) and pedals (n,) of a set of rows, as float64 tensors."""
+
 LEARNING_RATE = 3e-3
 BATCH = 1024
 CHECK_EVERY = 100
 """Adam steps between two measurements of the held-out likelihood."""
 PATIENCE = 6
 """Checks without improvement before the fit stops."""
+IMPROVEMENT = 1e-4
+"""Decrease of the held-out mean negative log-likelihood (nats per row) that counts as improving."""
 MAX_STEPS = 6000
 VALIDATION_SHARE = 0.2
 """Share of the episodes held out for early stopping."""
@@ -105,6 +114,7 @@ def fit_mlp_gaussian(
 def _checked(
     inputs: np.ndarray, actions: np.ndarray, episodes: np.ndarray, clip: tuple[float, float]
 ) -> tuple[np.ndarray, np.ndarray]:
+    """Float64 inputs (n, k) and actions (n,), after the checks `fit_mlp_gaussian` lists."""
     inputs = np.asarray(inputs, dtype=np.float64)
     actions = np.asarray(actions, dtype=np.float64)
     if inputs.ndim != 2 or actions.shape != (len(inputs),) or np.shape(episodes) != actions.shape:
@@ -121,7 +131,7 @@ def _checked(
     return inputs, actions
 
 
-def _network(n_inputs: int, hidden: tuple[int, ...]):
+def _network(n_inputs: int, hidden: tuple[int, ...]) -> torch.nn.Sequential:
     """ReLU layers of these widths and one linear output, float64, PyTorch's default initialisation."""
     import torch
 
@@ -133,7 +143,14 @@ def _network(n_inputs: int, hidden: tuple[int, ...]):
     return torch.nn.Sequential(*modules)
 
 
-def _train(net, log_sigma, train, held, clip, seed) -> tuple[int, float]:
+def _train(
+    net: torch.nn.Sequential,
+    log_sigma: torch.Tensor,
+    train: Rows,
+    held: Rows,
+    clip: tuple[float, float],
+    seed: int,
+) -> tuple[int, float]:
     """Adam until the held-out mean negative log-likelihood stops improving; the best parameters are
     loaded back. Returns the steps taken and the best held-out value."""
     import torch
@@ -151,7 +168,7 @@ def _train(net, log_sigma, train, held, clip, seed) -> tuple[int, float]:
         step += CHECK_EVERY
         with torch.no_grad():
             value = float(_negative_log_likelihood(net(held[0])[:, 0], held[1], log_sigma, clip))
-        if value < best - 1e-4:
+        if value < best - IMPROVEMENT:
             best, since = value, 0
             state = {k: v.clone() for k, v in net.state_dict().items()}
             best_state = (state, log_sigma.detach().clone())
@@ -163,8 +180,10 @@ def _train(net, log_sigma, train, held, clip, seed) -> tuple[int, float]:
     return step, best
 
 
-def _negative_log_likelihood(mean, actions, log_sigma, clip):
-    """Mean −log-likelihood of `actions` under N(mean, σ²) censored at `clip` (the Tobit likelihood)."""
+def _negative_log_likelihood(
+    mean: torch.Tensor, actions: torch.Tensor, log_sigma: torch.Tensor, clip: tuple[float, float]
+) -> torch.Tensor:
+    """Mean −log-likelihood of `actions` (n,) under N(mean (n,), σ²) censored at `clip` (Tobit)."""
     import torch
 
     lo, hi = clip
