@@ -60,26 +60,32 @@ FAMILIES = {
 }
 """Behaviour cloning's families: file, sampling seed, start speeds (km/h)."""
 CLONING_ROADS, CLONING_CASES = 50, 100
+SPLITS = 3
+"""Held-out splits (seeds `--seed` onwards) of the R² table's spread."""
 TRAIN_FAMILY = {"family": str(ROOT / "configs/families/train.toml"), "n": 12, "seed": 0}
 """The 12-road family of configs/family.toml (its demonstrations are --family12)."""
 
 
 def held_out_r2(path: Path, seed: int) -> list[dict]:
-    """Per class: R² of the mean on the held-out fifth of the good episodes, and the full fit's time."""
+    """Per class: R² of the mean on the held-out fifth of the good episodes (split with `seed`, and
+    with the next two seeds for their spread), and the full fit's seconds."""
     demos = DemoSet.load(path)
     good = demos.rows[demos.rows["label"] == "good"].reset_index(drop=True)
-    held = validation_episodes(good["episode"].to_numpy(), seed)
-    train = DemoSet(good[~held], demos.meta)
     rows = []
     for name, kind in CLASSES.items():
-        policy = fit_expert(train, "good", policy_class=kind).policy.greedy()
-        mean = _mean_pedal(policy, good[held])
+        scores = []
+        for split in range(seed, seed + SPLITS):
+            held = validation_episodes(good["episode"].to_numpy(), split)
+            policy = fit_expert(DemoSet(good[~held], demos.meta), "good", policy_class=kind).policy
+            mean = _mean_pedal(policy.greedy(), good[held])
+            scores.append(r2_score(good["pedal"].to_numpy()[held], mean))
         start = time.perf_counter()
         fit_expert(demos, "good", policy_class=kind)
         seconds = time.perf_counter() - start
         rows.append(
             {"demonstrations": str(path), "class": name, "episodes": demos.n_episodes,
-             "held-out R²": r2_score(good["pedal"].to_numpy()[held], mean), "fit s": seconds}
+             "held-out R²": scores[0], f"min–max over {SPLITS} splits":
+             f"{min(scores):.3f}–{max(scores):.3f}", "fit s": seconds}
         )  # fmt: skip
     return rows
 
@@ -202,7 +208,8 @@ def main() -> None:
         "",
         f"`{command}`",
         "",
-        f"Held-out R² (a fifth of the good episodes, seed {args.seed}) and the full fit's seconds:",
+        f"Held-out R² (a fifth of the good episodes, seed {args.seed}; the spread over seeds "
+        f"{args.seed}–{args.seed + SPLITS - 1}) and the full fit's seconds (on 2 shared cores):",
         "",
         markdown_table(pd.DataFrame(r2), digits=3),
         "",
