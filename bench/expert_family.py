@@ -195,14 +195,18 @@ def main() -> None:
     r2 = held_out_r2(args.shipped, args.seed) + held_out_r2(args.family50, args.seed)
     checks, clones = stop_checks(args.family12, args.workers), cloning(args.family12, args.workers)
     girl = girl_cost(args.family12)
-    results = {"r2": r2, "girl": girl, "stop_check": checks.to_dict("records"),
-               "cloning": clones.to_dict("records")}  # fmt: skip
+    failed = pd.concat([checks.assign(family="stop check"), clones])
+    failed = failed[~failed["success"]].drop(columns="success")
+    results = {
+        "r2": r2, "girl": girl, "stop_check": _summary(checks, ["policy"]).to_dict("records"),
+        "cloning": _summary(clones, ["family", "policy"]).to_dict("records"),
+        "failed": failed.to_dict("records"),
+    }  # fmt: skip
     (HERE / "expert_family.json").write_text(json.dumps(results, indent=1, default=str) + "\n")
     command = (
         f"python bench/expert_family.py --shipped {args.shipped} --family12 {args.family12} "
         f"--family50 {args.family50} --seed {args.seed}"
     )
-    failed = pd.concat([checks.assign(family="stop check"), clones])
     lines = [
         "# The expert's policy classes: fit, stop check and behaviour cloning on families",
         "",
@@ -230,7 +234,7 @@ def main() -> None:
         "",
         "Every failed case:",
         "",
-        markdown_table(failed[~failed["success"]].drop(columns="success"), digits=2),
+        markdown_table(failed, digits=2),
     ]
     (HERE / "expert_family.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
