@@ -105,9 +105,13 @@ def stage_demos(run: Run) -> None:
 
 def stage_policy(run: Run) -> None:
     from irl.expert_fit import fit_checked_expert
+    from irl.policy_io import ExpertClass
 
     c = run.config["expert"]
-    expert = fit_checked_expert(run.path("demos.csv"), c["fit_on"], run.workers, run.scenarios)
+    policy_class = ExpertClass(c["policy"], tuple(c["hidden"]), c["seed"])
+    expert = fit_checked_expert(
+        run.path("demos.csv"), c["fit_on"], run.workers, run.scenarios, policy_class
+    )
     expert.policy.save(run.path("expert_policy.npz"))
     write_csv(run.path("expert_check.csv"), expert.check)
     verdict = "passes" if expert.passes else "fails"
@@ -131,12 +135,12 @@ def stage_girl(run: Run) -> None:
 
 def stage_reinforce(run: Run, resume: bool = False) -> None:
     from agent.reinforce import ReinforceConfig, train_reinforce
-    from irl.policy import LinearGaussianPolicy
+    from irl.policy_io import load_gaussian_policy
     from irl.reward import Reward
 
     config = ReinforceConfig(**run.config["reinforce"], workers=run.workers, scenario=run.roads)
     reward = Reward.from_girl(run.path("girl.json"))
-    expert = LinearGaussianPolicy.load(run.path("expert_policy.npz"))
+    expert = load_gaussian_policy(run.path("expert_policy.npz"))
     _, log = train_reinforce(config, reward, expert, run.path("reinforce"), resume=resume)
     from apprentice.report.figures import reinforce_curves
 
