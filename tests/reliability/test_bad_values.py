@@ -156,5 +156,5 @@ def test_corrupt_policy_files_are_refused_in_one_line(expert, tmp_path, name):
     result = apprentice(
         "irl", "fit", "--demos", tmp_path / "d.csv", "--policy", bad, "--out", tmp_path / "girl.json"
     )
-    assert_bad_input(result, "bad.npz", "not a linear policy file")
+    assert_bad_input(result, "bad.npz", "not a policy file")
     assert snapshot(tmp_path) == before
