@@ -48,7 +48,8 @@ def assert_consistent_report(folder: Path) -> None:
     }
 
 
-@pytest.mark.parametrize("pairs", [2, pytest.param(20, marks=pytest.mark.slow)], ids=["2", "20"])
+@pytest.mark.slow  # the SIGSTOP tests below catch the race at once, in the normal suite
+@pytest.mark.parametrize("pairs", [2, 20], ids=["2", "20"])
 def test_evaluate_and_report_pairs_on_one_run_all_complete(evaluated_run, batch, tmp_path, pairs):
     copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
     evaluate = ["evaluate", "--run", copy, "--batch", batch, "--workers", "0", "--full"]
@@ -80,7 +81,7 @@ def _start(*args: object) -> subprocess.Popen:
     )
 
 
-@pytest.mark.parametrize("second_writer", ["evaluate", "report"])
+@pytest.mark.parametrize("second_writer", ["evaluate", pytest.param("report", marks=pytest.mark.slow)])
 def test_a_second_writer_waits_for_an_evaluate_rather_than_mixing_its_files(
     evaluated_run, batch, tmp_path, second_writer
 ):

@@ -104,7 +104,10 @@ def test_sweep_refuses_an_out_folder_that_is_a_run(evaluated_run, tmp_path):
 
 @pytest.mark.parametrize(
     "grid",
-    ['"*.seed" = [1, 1]\n', '"scenario.path" = ["roads/x-y", "roads/x/y"]\n'],
+    [
+        pytest.param('"*.seed" = [1, 1]\n', marks=pytest.mark.slow),
+        '"scenario.path" = ["roads/x-y", "roads/x/y"]\n',
+    ],
     ids=["a value twice", "values with one folder name"],
 )
 def test_grid_values_that_share_a_trial_folder_are_refused_before_anything_runs(grid, tmp_path):

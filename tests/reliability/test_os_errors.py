@@ -165,7 +165,16 @@ CASES = [
 generate` written straight into a forbidden folder: EACCES, not EPERM as for a new folder there)."""
 
 
-@pytest.mark.parametrize(("name", "fault"), CASES, ids=[f"{n}: {f}" for n, f in CASES])
+SLOW_CASES = {("sweep", "EROFS"), ("evaluate", "EROFS"), ("report", "ENAMETOOLONG")}
+"""The cases of over 3 s each, run by `make test-all`: their faults stay in the normal suite on another
+command."""
+
+
+@pytest.mark.parametrize(
+    ("name", "fault"),
+    [pytest.param(*c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES],
+    ids=[f"{n}: {f}" for n, f in CASES],
+)
 def test_an_os_error_is_one_line_and_nothing_is_marked_done(name, fault, tmp_path, request):
     folder = faulty_path(fault, tmp_path)
     into = folder if (name, fault) == ("demos generate", "EACCES") else folder / "out"

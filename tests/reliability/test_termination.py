@@ -88,7 +88,11 @@ def stop(process: subprocess.Popen, how: int, group: bool = False) -> int:
         assert_none_left(process.pid, STARTED_WITHIN_S if how == signal.SIGKILL else GONE_WITHIN_S)
 
 
-@pytest.mark.parametrize("group", [False, True], ids=["the command", "its process group"])
+@pytest.mark.parametrize(
+    "group",
+    [False, pytest.param(True, marks=pytest.mark.slow)],
+    ids=["the command", "its process group"],
+)
 def test_sigterm_ends_the_workers_with_the_command(tmp_path, group):
     """SIGTERM mid-pool: exit 143, one line, no worker left (before: the workers outlived it, the
     multiprocessing resource tracker warned of leaked semaphores), no set written."""
@@ -101,7 +105,11 @@ def test_sigterm_ends_the_workers_with_the_command(tmp_path, group):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize(
+    "how",
+    [signal.SIGTERM, pytest.param(signal.SIGKILL, marks=pytest.mark.slow)],
+    ids=["SIGTERM", "SIGKILL"],
+)
 def test_workers_still_starting_end_with_their_parent(tmp_path, how):
     """8 workers on 2 cores, the parent stopped while they start (import): none lives on (before:
     a worker whose parent died before its start watched pid 1 instead, and lived for ever)."""
