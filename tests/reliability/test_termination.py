@@ -180,6 +180,8 @@ def test_sigterm_at_10_random_moments_then_resume_gives_the_uninterrupted_files(
         if process.poll() is not None:  # it finished before this moment
             break
         code, text = stop(process, signal.SIGTERM), log.read_text()
+        if code == -signal.SIGTERM and "stage times:" in text:  # done, and leaving: SIGTERM's default
+            break
         assert code == 128 + signal.SIGTERM and "apprentice: terminated" in text, (attempt, code, text)
         assert "Traceback" not in text and "leaked" not in text, text
     resumed = _train(config, run, tmp_path / "resumed.txt", resume=True)
