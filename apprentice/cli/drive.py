@@ -11,16 +11,16 @@ from typing import Any
 
 from apprentice.cli.flag_types import in_range
 from irl.demos.dataset import demo_meta
-from irl.demos.keyboard import KEY_HELP, KMH, Session, Terminal, check_appendable, drive_session
+from irl.demos.keyboard import KEY_HELP, Session, Terminal, check_appendable, drive_session
 from sumo_net.env import DEFAULT_INITIAL_SPEED, DEFAULT_SCENARIO, REST_SPEED, StopSignEnv
 from sumo_net.errors import InputError
-from sumo_net.ranges import SEED
+from sumo_net.ranges import KMH, SEED
 
 
 def check_flags(args: argparse.Namespace) -> None:
     """Raise `InputError` for a flag value the session cannot use."""
-    if not (math.isfinite(args.speed) and args.speed / KMH >= REST_SPEED):
-        raise InputError(f"--speed must be at least {REST_SPEED * KMH:g} km/h, got {args.speed:g}")
+    if not (math.isfinite(args.speed) and args.speed * KMH >= REST_SPEED):
+        raise InputError(f"--speed must be at least {REST_SPEED / KMH:g} km/h, got {args.speed:g}")
     if args.episodes is not None and args.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
     if not (math.isfinite(args.rate) and args.rate > 0):
@@ -56,7 +56,7 @@ def add_command(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO, help="scenario folder")
     parser.add_argument("--out", type=Path, default=Path("demos.csv"), help="demonstration set (CSV)")
     parser.add_argument(
-        "--speed", type=float, default=round(DEFAULT_INITIAL_SPEED * KMH, 6), metavar="KMH",
+        "--speed", type=float, default=round(DEFAULT_INITIAL_SPEED / KMH, 6), metavar="KMH",
         help="initial speed in km/h (default %(default)g)",
     )  # fmt: skip
     parser.add_argument(

@@ -15,11 +15,9 @@ import numpy as np
 
 from irl.reward_features import DEFAULT_CONFIG, FEATURE_SETS, RewardConfig, features_of_state
 from sumo_net.files import save_figure
+from sumo_net.ranges import KMH
 
-KMH = 3.6
-"""km/h per m/s, for axis labels only."""
-
-PLOT_LIMIT = 60.0 / KMH
+PLOT_LIMIT = 60.0 * KMH
 """Speed limit (m/s) of panel (b): the paper's 60 km/h road."""
 
 
@@ -43,17 +41,17 @@ def plot_features(out: str | Path, feature_sets: Sequence[str], config: RewardCo
 def _stop_panel(fig, ax, name: str, c: RewardConfig) -> None:
     """(a) ϕ1 over (d_stop, v): filled contours, three labelled levels, μ marked."""
     d = np.linspace(0.0, max(50.0, c.d_star + 4.0 * c.sigma_d), 301)  # m
-    v = np.linspace(0.0, max(30.0 / KMH, c.v_star + 4.0 * c.sigma_v), 241)  # m/s
+    v = np.linspace(0.0, max(30.0 * KMH, c.v_star + 4.0 * c.sigma_v), 241)  # m/s
     grid_d, grid_v = np.meshgrid(d, v)
     zeros = np.zeros_like(grid_v)
     stop = features_of_state(name, grid_v, zeros, grid_d, zeros + PLOT_LIMIT, c)[0]
-    filled = ax.contourf(grid_d, grid_v * KMH, stop, levels=np.linspace(-1.0, 0.0, 21))
+    filled = ax.contourf(grid_d, grid_v / KMH, stop, levels=np.linspace(-1.0, 0.0, 21))
     levels = [-0.9, -0.5, -0.1]
-    lines = ax.contour(grid_d, grid_v * KMH, stop, levels=levels, colors="white", linestyles="solid")
+    lines = ax.contour(grid_d, grid_v / KMH, stop, levels=levels, colors="white", linestyles="solid")
     ax.clabel(lines, fmt="%.1f", fontsize=8)
     fig.colorbar(filled, ax=ax, label="ϕ1 (stop)")
-    label = f"μ = ({c.v_star * KMH:g} km/h, {c.d_star:g} m)"
-    ax.plot(c.d_star, c.v_star * KMH, "r*", ms=14, clip_on=False, zorder=5, label=label)
+    label = f"μ = ({c.v_star / KMH:g} km/h, {c.d_star:g} m)"
+    ax.plot(c.d_star, c.v_star / KMH, "r*", ms=14, clip_on=False, zorder=5, label=label)
     ax.set(
         xlabel="distance to the stop line d_stop (m)",
         ylabel="speed v (km/h)",
@@ -64,15 +62,15 @@ def _stop_panel(fig, ax, name: str, c: RewardConfig) -> None:
 
 def _speed_panel(ax, name: str, c: RewardConfig) -> None:
     """(b) ϕ2 over v at a 60 km/h limit."""
-    v = np.linspace(0.0, 100.0 / KMH, 401)  # m/s
+    v = np.linspace(0.0, 100.0 * KMH, 401)  # m/s
     zeros = np.zeros_like(v)
-    ax.plot(v * KMH, features_of_state(name, v, zeros, zeros, zeros + PLOT_LIMIT, c)[1])
-    ax.axvline(PLOT_LIMIT * KMH, color="k", ls="--", lw=1.0, label=f"limit {PLOT_LIMIT * KMH:g} km/h")
+    ax.plot(v / KMH, features_of_state(name, v, zeros, zeros, zeros + PLOT_LIMIT, c)[1])
+    ax.axvline(PLOT_LIMIT / KMH, color="k", ls="--", lw=1.0, label=f"limit {PLOT_LIMIT / KMH:g} km/h")
     unit = "m/s" if name == "paper" else "dimensionless"
     ax.set(
         xlabel="speed v (km/h)",
         ylabel=f"ϕ2 (speed, {unit})",
-        title=f"{name}: (b) ϕ2, speed at a {PLOT_LIMIT * KMH:g} km/h limit",
+        title=f"{name}: (b) ϕ2, speed at a {PLOT_LIMIT / KMH:g} km/h limit",
     )
     ax.legend(loc="lower left")
     ax.grid(alpha=0.3)

@@ -36,11 +36,9 @@ import numpy as np
 from irl.demos.dataset import DemoSet, EpisodeInfo, append
 from irl.demos.labels import label_episode
 from sumo_net.env import StopSignEnv, format_status
+from sumo_net.ranges import KMH
 from sumo_net.rollout import Case, case_seeds
 from sumo_net.trajectory import Trajectory, success
-
-KMH = 3.6
-"""km/h per m/s: flags are in km/h, everything inside in m/s."""
 
 PEDAL_NOTCHES = 10
 """Presses from a released pedal to full throttle (or full brake): each press moves it by 0.1."""
@@ -208,15 +206,15 @@ def road_ahead(state: dict[str, float]) -> str:
     marks = [(state["d_stop"], "STOP")]
     changes = state["v_lim_next"] != state["v_lim"]
     if changes:
-        marks.insert(0, (state["d_lim_next"], f"{state['v_lim_next'] * KMH:.0f}"))
+        marks.insert(0, (state["d_lim_next"], f"{state['v_lim_next'] / KMH:.0f}"))
     for distance, mark in marks:
         start = int(max(distance, 0.0) // cell)
         for i, char in enumerate(mark[: max(STRIP_CELLS - start, 0)]):
             strip[start + i] = char
     limit = (
-        f"{state['v_lim_next'] * KMH:.0f} km/h in {state['d_lim_next']:.0f} m"
+        f"{state['v_lim_next'] / KMH:.0f} km/h in {state['d_lim_next']:.0f} m"
         if changes
-        else f"{state['v_lim'] * KMH:.0f} km/h to the end"
+        else f"{state['v_lim'] / KMH:.0f} km/h to the end"
     )
     return f"ahead >{''.join(strip)} | limit {limit} | stop in {state['d_stop']:.0f} m"
 
@@ -306,7 +304,7 @@ class Session:
 
 def drive_session(args: Session, env: StopSignEnv, terminal: Terminal, meta: dict[str, Any]) -> int:
     """Drive episodes until `args.episodes` are saved or the person quits; return how many were saved."""
-    case_fields = {"initial_speed": args.speed / KMH, "scenario": str(env.scenario.folder)}
+    case_fields = {"initial_speed": args.speed * KMH, "scenario": str(env.scenario.folder)}
     period = env.step_length / args.rate
     pedal = KeyboardPedal()
     seeds = itertools.count(args.seed)

@@ -28,12 +28,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sumo_net.ranges import KMH
 from sumo_net.scenario import Scenario
 
 if TYPE_CHECKING:
     from irl.demos.log_import import _Log
 
-SPEEDOMETER_OVER = (1.10, 4.0 / 3.6)
+SPEEDOMETER_OVER = (1.10, 4.0 * KMH)
 """(factor, m/s): a speedometer reads at most factor × the true speed + this (UN ECE R39: 10 %
 + 4 km/h)."""
 
