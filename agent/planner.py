@@ -3,11 +3,12 @@
 A recovered reward is only as good as the driver that optimising it produces, and RL from scratch
 may stop short of the optimum (DDPG's return under ω falls below the demonstrators'). The car's
 motion is deterministic given the pedal (`sumo_net.dynamics`, SUMO's Euler update), and the state that
-the features read is (v, a, d_stop, v_lim(d_stop)) on a known road, so the optimum of ωᵀϕ can be
+the features read is (v, a, d_stop) and the road's limits at d_stop (v_lim, v_lim_next, d_lim_next) on
+a known road, so the optimum of ωᵀϕ can be
 computed instead of learned: dynamic programming on a grid of (d_stop, v).
 
 With H(s) = V(s) − ωᵀϕ(s), the value less the reward of the state itself (which depends on the
-previous action, ϕ3), the Bellman equation of the env's returns (`irl.reward_features.episode_features`:
+previous action, the comfort term), the Bellman equation of the env's returns (`irl.reward_features.episode_features`:
 the reward of s_k on every step, the terminal state's once and ϕ_abs from then on) over a pedal p
 held for m steps s_1 … s_m is
 
@@ -31,7 +32,7 @@ import scipy.sparse
 from irl.reward import Reward
 from irl.reward_features import reward_features, tail_features_batch
 from sumo_net.dynamics import Dynamics
-from sumo_net.env import REST_SPEED
+from sumo_net.env import DISTANCE_CAP, REST_SPEED
 from sumo_net.scenario import Scenario
 
 STEP_LENGTH = 0.1
@@ -63,12 +64,24 @@ class PlannerGrid:
         return np.concatenate([brake, np.linspace(0.0, 1.0, self.throttle_levels)[1:]])
 
 
-def limits_by_distance(scenario: Scenario, d_stop: np.ndarray) -> np.ndarray:
-    """The legal limit (m/s) at each distance before the stop line (m), any shape."""
+def road_limits(scenario: Scenario, d_stop: np.ndarray) -> dict[str, np.ndarray]:
+    """The limit columns the env reports at each distance before the stop line (m), any shape:
+    `v_lim` (m/s) here, `v_lim_next` (m/s) of the next segment and `d_lim_next` (m) to its start,
+    or v_lim and `DISTANCE_CAP` on the last segment (`sumo_net.env.StopSignEnv._read`'s rule)."""
     positions = scenario.stop.position - np.asarray(d_stop, dtype=np.float64)
     speeds = np.array([s.speed for s in scenario.limits])
     ends = np.array([s.end for s in scenario.limits])
-    return speeds[np.minimum(np.searchsorted(ends, positions, side="right"), len(speeds) - 1)]
+    last = len(speeds) - 1
+    segment = np.minimum(np.searchsorted(ends, positions, side="right"), last)
+    ahead = np.minimum(segment + 1, last)
+    has_next = segment < last
+    return {
+        "v_lim": speeds[segment],
+        "v_lim_next": np.where(has_next, speeds[ahead], speeds[segment]),
+        "d_lim_next": np.where(
+            has_next, np.minimum(ends[segment] - positions, DISTANCE_CAP), DISTANCE_CAP
+        ),
+    }
 
 
 @dataclass(frozen=True)
@@ -112,8 +125,7 @@ def held_lookahead(
         ran = alive & (d_next < 0.0)
         stopped = alive & ~ran & (v_next < REST_SPEED)
         ended = ran | stopped
-        v_lim = limits_by_distance(scenario, d_next)
-        states = {"v": v_next, "a": a, "d_stop": d_next, "v_lim": v_lim}
+        states = {"v": v_next, "a": a, "d_stop": d_next, **road_limits(scenario, d_next)}
         reward_here = _state_reward(reward, states)
         gain += gamma**j * np.where(alive & ~ended, reward_here, 0.0)
         if ended.any():

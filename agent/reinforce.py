@@ -258,10 +258,7 @@ def _iteration(
         "mean_return": float(feature_returns @ reward.weights),
         "gradient_norm": float(np.linalg.norm(gradient)),
         "success_rate": float(np.mean([success(t).success for t in trajectories])),
-        **{
-            f"return_{n}": float(x)
-            for n, x in zip(("stop", "speed", "comfort"), feature_returns, strict=True)
-        },
+        **{f"return_{n}": float(x) for n, x in zip(reward.terms, feature_returns, strict=True)},
         "steps": int(sum(len(t) for t in trajectories)),
         "roads": len({case.scenario for case in cases}),
         "seconds": time.perf_counter() - start,

@@ -7,7 +7,8 @@ one place), and `WeightedReward` (DDPG, Stable-Baselines3) turns them into r = �
 of step k are those of s_k, the state the action was taken in. On the terminal step the tail
 γ ϕ(s_T) + γ²/(1 − γ) ϕ_abs is added (and reported alone as `info["tail"]`), so algorithms that zero
 the value at `terminated` still see it; a truncated step gets none. Per step the maths is plain
-Python floats (`features_of_state`), never numpy on 1-element arrays.
+Python floats (`features_of_state`), never numpy on 1-element arrays. Features go by term name
+(`irl.reward_terms`), for any number of terms.
 """
 
 from __future__ import annotations
@@ -22,56 +23,71 @@ import numpy as np
 
 from irl.reward_features import (
     DEFAULT_CONFIG,
-    FEATURE_NAMES,
+    FeatureSpec,
     RewardConfig,
     check_feature_set,
     episode_features,
     features_of_state,
     tail_features,
+    terms_of,
 )
+from irl.reward_terms import COLUMNS
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
 
 
 @dataclass(frozen=True)
 class Reward:
-    """r(s) = ωᵀϕ(s) for a feature set and its constants."""
+    """r(s) = ωᵀϕ(s) for a feature set (a set's name or a tuple of term names) and its constants."""
 
     weights: np.ndarray
-    """(3,) ω, on the simplex for GIRL's results."""
-    feature_set: str = "smooth"
+    """(q,) ω, one per term of the feature set (on the simplex for GIRL's results)."""
+    feature_set: FeatureSpec = "smooth"
     config: RewardConfig = field(default=DEFAULT_CONFIG)
 
     def __post_init__(self) -> None:
-        weights = np.asarray(self.weights, dtype=np.float64).reshape(len(FEATURE_NAMES))
+        object.__setattr__(self, "feature_set", check_feature_set(self.feature_set))
+        weights = np.asarray(self.weights, dtype=np.float64)
+        if weights.shape != (len(self.terms),):
+            raise InputError(f"a reward on the terms {', '.join(self.terms)} needs {len(self.terms)} "
+                             f"weights, got {weights.shape}")  # fmt: skip
         if not np.all(np.isfinite(weights)):
             raise InputError(f"reward weights must be finite numbers, got {weights}")
         object.__setattr__(self, "weights", weights)
-        object.__setattr__(self, "feature_set", check_feature_set(self.feature_set))
+
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """The feature set's term names, in the order of `weights`."""
+        return terms_of(self.feature_set)
 
     @staticmethod
     def from_girl(path: str | Path) -> Reward:
-        """The reward GIRL recovered (`girl.json` of `apprentice irl fit`)."""
+        """The reward GIRL recovered (`girl.json` of `apprentice irl fit`): weights keyed by term name,
+        the feature set, and the reward constants."""
         path = Path(path)
         try:
             girl = json.loads(path.read_text())
-            weights = [girl["weights"][name] for name in FEATURE_NAMES]
+            spec = girl["feature_set"]
+            spec = spec if isinstance(spec, str) else tuple(spec)
+            weights = [girl["weights"][name] for name in terms_of(spec)]
             config = RewardConfig.from_dict(girl.get("reward_config", {}))
-            return Reward(np.array(weights), girl["feature_set"], config)
+            return Reward(np.array(weights), spec, config)
         except FileNotFoundError:
             raise InputError(f"{path}: no such GIRL result") from None
         except (json.JSONDecodeError, KeyError, TypeError) as error:
             raise InputError(f"{path}: not a GIRL result ({error!r})") from None
 
     def as_dict(self) -> dict[str, Any]:
+        spec = self.feature_set
         return {
-            "weights": dict(zip(FEATURE_NAMES, self.weights.tolist(), strict=True)),
-            "feature_set": self.feature_set,
+            "weights": dict(zip(self.terms, self.weights.tolist(), strict=True)),
+            "feature_set": spec if isinstance(spec, str) else list(spec),
+            "terms": list(self.terms),
             "reward_config": self.config.as_dict(),
         }
 
     def episode_features(self, trajectory: Trajectory, gamma: float) -> np.ndarray:
-        """(T, 3) features of each action step, the tail in the last row."""
+        """(T, q) features of each action step, the tail in the last row."""
         return episode_features(self.feature_set, trajectory, gamma, self.config)
 
     def rewards(self, trajectory: Trajectory, gamma: float) -> np.ndarray:
@@ -79,7 +95,7 @@ class Reward:
         return self.episode_features(trajectory, gamma) @ self.weights
 
     def feature_returns(self, trajectory: Trajectory, gamma: float) -> np.ndarray:
-        """(3,) Σ_k γ^k ϕ(s_k), tail included: each feature's discounted return."""
+        """(q,) Σ_k γ^k ϕ(s_k), tail included: each term's discounted return."""
         features = self.episode_features(trajectory, gamma)
         return (gamma ** np.arange(len(features))) @ features
 
@@ -98,7 +114,7 @@ class RewardFeatures(gym.Wrapper):
     def __init__(
         self,
         env: gym.Env,
-        feature_set: str = "smooth",
+        feature_set: FeatureSpec = "smooth",
         config: RewardConfig = DEFAULT_CONFIG,
         gamma: float = 0.99,
     ) -> None:
@@ -106,9 +122,10 @@ class RewardFeatures(gym.Wrapper):
         if not 0.0 < gamma < 1.0:
             raise ValueError(f"gamma must be in (0, 1), got {gamma}")
         self.feature_set = check_feature_set(feature_set)
+        self.terms = terms_of(self.feature_set)
         self.config = config
         self.gamma = float(gamma)
-        self._state: tuple[float, float, float, float] | None = None
+        self._state: tuple[float, ...] | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
@@ -119,22 +136,22 @@ class RewardFeatures(gym.Wrapper):
         if self._state is None:
             raise RuntimeError("step() before reset()")
         obs, reward, terminated, truncated, info = self.env.step(action)
-        v, a, d_stop, v_lim = self._state
-        values = features_of_state(self.feature_set, v, a, d_stop, v_lim, self.config)
+        v, a, d_stop, v_lim, v_lim_next, d_lim_next = self._state
+        values = features_of_state(self.terms, v, a, d_stop, v_lim, self.config, v_lim_next, d_lim_next)
         if terminated:
             tail = tail_features(
-                self.feature_set, info["outcome"], info["state"], self.gamma, self.config
+                self.terms, info["outcome"], info["state"], self.gamma, self.config
             ).tolist()
-            info["tail"] = dict(zip(FEATURE_NAMES, tail, strict=True))
+            info["tail"] = dict(zip(self.terms, tail, strict=True))
             values = tuple(x + t for x, t in zip(values, tail, strict=True))
-        info["reward_features"] = dict(zip(FEATURE_NAMES, values, strict=True))
+        info["reward_features"] = dict(zip(self.terms, values, strict=True))
         self._state = _fields(info["state"])
         return obs, reward, terminated, truncated, info
 
 
-def _fields(state: dict[str, float]) -> tuple[float, float, float, float]:
-    """The (v, a, d_stop, v_lim) of a state dict, as floats."""
-    return float(state["v"]), float(state["a"]), float(state["d_stop"]), float(state["v_lim"])
+def _fields(state: dict[str, float]) -> tuple[float, ...]:
+    """The (v, a, d_stop, v_lim, v_lim_next, d_lim_next) of a state dict, as floats."""
+    return tuple(float(state[name]) for name in COLUMNS)
 
 
 class WeightedReward(gym.Wrapper):

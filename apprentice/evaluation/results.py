@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 
 from irl.reward import Reward
-from irl.reward_features import FEATURE_NAMES
 from sumo_net.env import STATE_FIELDS
 from sumo_net.files import atomic_write, write_csv
 from sumo_net.metrics import (
@@ -38,11 +37,11 @@ METRIC_COLUMNS = (
     "policy", "case_id", "family", "scenario", "approach_m", "initial_speed_kmh", "outcome", "steps",
     "stop_distance_m", "time_to_stop_s", "settle_time_s", "peak_overspeed", "mean_overspeed",
     "time_over_limit_share", "cruise_ratio", "peak_braking_ms2", "peak_abs_a_ms2", "peak_jerk_ms3",
-    "time_over_half_g_s", "return", *(f"return_{name}" for name in FEATURE_NAMES),
-    "success", "stopped_in_window", "speed_ok", "comfort_ok", "error",
+    "time_over_half_g_s", "return", "success", "stopped_in_window", "speed_ok", "comfort_ok", "error",
 )  # fmt: skip
-"""metrics.csv's columns. Shares are fractions (0.05 = 5 %); settle time is NaN for starts at or below
-the limit; time to stop is NaN when the car did not come to rest."""
+"""metrics.csv's fixed columns; after `return` come the reward's own, `return_<term>` for each term
+of its feature set (`metrics_table`). Shares are fractions (0.05 = 5 %); settle time is NaN for starts
+at or below the limit; time to stop is NaN when the car did not come to rest."""
 
 
 @dataclass
@@ -65,11 +64,11 @@ def trajectory_metrics(trajectory: Trajectory, reward: Reward | None) -> dict[st
     """
     verdict = success(trajectory)
     starts_above = trajectory["v"][0] > trajectory["v_lim"][0]
+    term_returns, total = {}, math.nan
     if reward is not None:
         feature_returns = reward.feature_returns(trajectory, EVAL_GAMMA)
         total = float(feature_returns @ reward.weights)
-    else:
-        feature_returns, total = np.full(len(FEATURE_NAMES), math.nan), math.nan
+        term_returns = dict(zip(reward.terms, feature_returns.tolist(), strict=True))
     return {
         "outcome": trajectory.outcome,
         "steps": len(trajectory),
@@ -83,7 +82,7 @@ def trajectory_metrics(trajectory: Trajectory, reward: Reward | None) -> dict[st
         "peak_jerk_ms3": peak_jerk(trajectory),
         "time_over_half_g_s": time_over_half_g(trajectory),
         "return": total,
-        **{f"return_{n}": float(x) for n, x in zip(FEATURE_NAMES, feature_returns, strict=True)},
+        **{f"return_{n}": x for n, x in term_returns.items()},
         "success": verdict.success,
         "stopped_in_window": verdict.stopped_in_window,
         "speed_ok": verdict.speed_ok,
@@ -104,8 +103,12 @@ def error_metrics() -> dict[str, Any]:
 
 
 def metrics_table(records: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
-    """Records as a table with metrics.csv's columns, in their order."""
-    return pd.DataFrame.from_records(list(records), columns=list(METRIC_COLUMNS))
+    """Records as a table with metrics.csv's columns, in their order: the fixed ones, each term's
+    return (`return_<term>`, in the order the records first name them) after `return`."""
+    terms = dict.fromkeys(k for r in records for k in r if k.startswith("return_"))
+    at = METRIC_COLUMNS.index("return") + 1
+    columns = [*METRIC_COLUMNS[:at], *terms, *METRIC_COLUMNS[at:]]
+    return pd.DataFrame.from_records(list(records), columns=columns)
 
 
 def write_tables(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agent.planner import PlannerGrid, grid_lookup, limits_by_distance, plan
+from agent.planner import PlannerGrid, grid_lookup, plan, road_limits
 from irl.reward import Reward
 from sumo_net import Case, RolloutPool, success
 from sumo_net.env import DEFAULT_SCENARIO
@@ -59,4 +59,27 @@ def test_limits_by_distance_follow_the_scenario():
     scenario = Scenario.load(DEFAULT_SCENARIO)
     d = np.array([0.0, 100.0, scenario.stop.position])
     expected = [scenario.limit_at(scenario.stop.position - x) for x in d]
-    np.testing.assert_allclose(limits_by_distance(scenario, d), expected)
+    np.testing.assert_allclose(road_limits(scenario, d)["v_lim"], expected)
+
+
+ANTICIPATING = Reward(np.array([0.1, 0.2, 0.5, 0.2]), ("stop", "progress", "comfort", "anticipation"))
+"""A reward with a term that reads the next limit and the distance to it."""
+
+
+def test_the_planner_reads_the_next_limit_as_the_env_reports_it(limit_drop_scenario):
+    """On a road with a drop, the planner's limit columns are the env's, and its value under a term
+    that reads v_lim_next and d_lim_next is the return SUMO gives (a wrong next limit would move it)."""
+    planned = plan(ANTICIPATING, GAMMA, limit_drop_scenario, COARSE)
+    with RolloutPool(workers=1) as pool:
+        (trajectory,) = pool.run(planned, [Case(60 / 3.6, seed=0, scenario=limit_drop_scenario.folder)])
+    limits = road_limits(limit_drop_scenario, trajectory["d_stop"])
+    for name, column in limits.items():
+        np.testing.assert_allclose(column, trajectory[name], atol=1e-6)
+    assert trajectory["v_lim_next"][0] < trajectory["v_lim"][0]  # the drop is ahead at the start
+    v0, d0 = trajectory.states[0, 1], trajectory.states[0, 3]
+    lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE)
+    predicted = float((planned.h.ravel()[lookup.index] * lookup.weight).sum())
+    predicted += float(ANTICIPATING.rewards(trajectory, GAMMA)[0])
+    actual = ANTICIPATING.discounted_return(trajectory, GAMMA)
+    assert predicted == pytest.approx(actual, rel=0.02, abs=0.05)
+    assert trajectory.outcome == "stopped"

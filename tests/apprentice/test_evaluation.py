@@ -18,7 +18,7 @@ from apprentice.evaluation.results import (
     load_trajectories,
     trajectory_metrics,
 )
-from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS
+from irl.reward_features import DEFAULT_CONFIG, PAPER_WEIGHTS, terms_of
 from sumo_net import DEFAULT_SCENARIO, Trajectory
 from sumo_net.dynamics import G
 
@@ -48,7 +48,7 @@ def run(tmp_path_factory):
     generate_demos(DemoSpec("normal", 12, 2, (30.0, 70.0)), 2, folder / "demos.csv", ["test"])
     fit_expert(DemoSet.load(folder / "demos.csv"), "good").policy.save(folder / "expert_policy.npz")
     girl = {
-        "weights": dict(zip(FEATURE_NAMES, (0.3, 0.2, 0.5), strict=True)),
+        "weights": dict(zip(terms_of("smooth"), (0.3, 0.2, 0.5), strict=True)),
         "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
         "column_norms": [1.0, 0.5, 0.1],
         "dropped": [],

@@ -12,7 +12,6 @@ from apprentice.cli.main import main as apprentice
 from irl.reward import RewardFeatures
 from irl.reward_features import (
     DEFAULT_CONFIG,
-    FEATURE_NAMES,
     FEATURE_SETS,
     RewardConfig,
     episode_features,
@@ -20,6 +19,7 @@ from irl.reward_features import (
     reward_features,
     tail_features,
     tail_features_batch,
+    terms_of,
 )
 from sumo_net import OBS_FIELDS, STATE_FIELDS, StopSignEnv, Trajectory
 from sumo_net.dynamics import G
@@ -230,13 +230,13 @@ def test_wrapper_reports_the_features_of_each_step_and_the_tail_at_the_end():
                 assert trajectory.outcome == outcome
                 if outcome == "stopped":
                     assert trajectory.d_final > 300.0  # a full brake from 60 km/h stops far short
-                reported = np.array([[i["reward_features"][f] for f in FEATURE_NAMES] for i in infos])
+                reported = np.array([[i["reward_features"][f] for f in terms_of(name)] for i in infos])
                 expected = episode_features(name, trajectory, gamma, DEFAULT_CONFIG)
                 np.testing.assert_allclose(reported, expected, rtol=1e-12, atol=1e-12)
                 plain = reward_features(name, trajectory.states[:-1])
                 np.testing.assert_allclose(reported[:-1], plain[:-1], rtol=1e-12, atol=1e-12)
                 tail = tail_features(name, outcome, infos[-1]["state"], gamma)
-                assert [infos[-1]["tail"][f] for f in FEATURE_NAMES] == pytest.approx(tail.tolist())
+                assert [infos[-1]["tail"][f] for f in terms_of(name)] == pytest.approx(tail.tolist())
                 last = reward_features(name, trajectory.states[-1:])[0]  # s_T, its braking too
                 stop = -1.0 if outcome == "ran_stop" else phi(name, 0.0, 0.0, trajectory.d_final)[0]
                 absorbing = gamma**2 / (1 - gamma) * np.array([stop, 0.0, 0.0])

@@ -1,0 +1,224 @@
+"""The registry of reward terms: every ϕ_i that a reward r = ωᵀϕ(s) may use, each named once.
+
+A term is one function of the state columns (`State`: v m/s, a m/s², d_stop m, v_lim m/s, v_lim_next
+m/s, d_lim_next m; `sumo_net.env.STATE_FIELDS`), its unit, the columns it reads, and its absorbing value
+after `ran_stop` (after `stopped` the absorbing state is the car at rest, v = a = 0, where the term is
+evaluated as it is: docs/design.md's terminal tail rule, `irl.reward_features.tail_features_batch`).
+
+One formula serves floats (the env's per-step path: `math` and builtins, no numpy on scalars) and numpy
+arrays (steps, episodes, batches, the planner's grid): `_ops` picks the maths by the operands' type, as
+`sumo_net.dynamics` does.
+
+The terms:
+
+- `stop` (ϕ1 of every set, paper eq. 10, σ per dimension):
+  exp(−½ (((v − v*)/σ_v)² + ((d_stop − d*)/σ_d)²)) − 1.
+- `paper_speed` (paper eq. 11, m/s): min(0, v_lim − v).
+- `paper_comfort` (paper eq. 12, m/s²): min(0, 0.5 g − |a|).
+- `speed` (`smooth`): −(|v|/v_lim)^p, p = `RewardConfig.speed_exponent`.
+- `comfort` (`smooth`): −(a/g)².
+- `braking`: −(min(0, a)/g)², throttle free.
+- `overspeed`: −((v − v_lim)₊ / v_lim)², only above the limit (the rule the map states).
+- `anticipation`: −((v − v_safe)₊ / v_lim)², v_safe = √(v_lim_next² + 2 b_c d_lim_next): the speed
+  from which a comfortable deceleration b_c still reaches the next limit at its start.
+- `stop_demand`: −((v − v_stop)₊ / v_lim)², v_stop = √(2 b_c (d_stop − d*)₊): the braking demand
+  v²/(2 (d_stop − d*)) beyond b_c, written as the equivalent speed excess so that it stays bounded
+  at the line (the demand itself grows without bound as d_stop → d*).
+- `progress`: min(1, v/v_lim): speed is wanted up to the limit, without the power term's penalty.
+
+Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
+(the env's state has only the last applied a), so it could not be a function of s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from irl.reward_config import RewardConfig
+from sumo_net.dynamics import Value
+from sumo_net.errors import InputError
+
+COLUMNS = ("v", "a", "d_stop", "v_lim", "v_lim_next", "d_lim_next")
+"""The state columns a term may read (`sumo_net.env.STATE_FIELDS` without the time)."""
+
+
+class State(NamedTuple):
+    """The columns of one or many states (floats, or arrays of one broadcastable shape); a column no
+    term of the set reads may be None."""
+
+    v: Value | None = None
+    a: Value | None = None
+    d_stop: Value | None = None
+    v_lim: Value | None = None
+    v_lim_next: Value | None = None
+    d_lim_next: Value | None = None
+
+
+class Ops(NamedTuple):
+    """The maths of one kind of operand: `math` and builtins for floats, numpy for arrays."""
+
+    exp: Callable
+    sqrt: Callable
+    minimum: Callable
+    maximum: Callable
+
+
+_FLOAT_OPS = Ops(math.exp, math.sqrt, min, max)
+_ARRAY_OPS = Ops(np.exp, np.sqrt, np.minimum, np.maximum)
+
+
+def _ops(*values: Value | None) -> Ops:
+    """The `Ops` for these operands: numpy's if any is an array."""
+    return _ARRAY_OPS if any(isinstance(x, np.ndarray) for x in values) else _FLOAT_OPS
+
+
+@dataclass(frozen=True)
+class Term:
+    """One reward term: `value(state, config)`, its unit, the columns it reads, and ϕ_abs after
+    `ran_stop` (the goal never reached: −1 for `stop`, 0 for the others)."""
+
+    name: str
+    unit: str
+    value: Callable[[State, RewardConfig], Value]
+    reads: tuple[str, ...]
+    ran_stop: float = 0.0
+
+
+def stop(s: State, c: RewardConfig) -> Value:
+    """ϕ1, the Gaussian bump at μ = (v*, d*) minus 1, in [−1, 0] (paper eq. 10, σ per dimension)."""
+    z_v = (s.v - c.v_star) / c.sigma_v
+    z_d = (s.d_stop - c.d_star) / c.sigma_d
+    return _ops(s.v, s.d_stop).exp(-0.5 * (z_v * z_v + z_d * z_d)) - 1.0
+
+
+def paper_speed(s: State, c: RewardConfig) -> Value:
+    """Paper eq. 11 (m/s): min(0, v_lim − v)."""
+    return _ops(s.v, s.v_lim).minimum(0.0, s.v_lim - s.v)
+
+
+def paper_comfort(s: State, c: RewardConfig) -> Value:
+    """Paper eq. 12 (m/s²): min(0, 0.5 g − |a|)."""
+    return _ops(s.a).minimum(0.0, c.comfort_g * c.g - abs(s.a))
+
+
+def speed(s: State, c: RewardConfig) -> Value:
+    """The `smooth` speed term: −(|v|/v_lim)^p (p = `speed_exponent`, 8)."""
+    return -((abs(s.v) / s.v_lim) ** c.speed_exponent)
+
+
+def comfort(s: State, c: RewardConfig) -> Value:
+    """The `smooth` comfort term: −(a/g)²."""
+    a_g = s.a / c.g
+    return -(a_g * a_g)
+
+
+def braking(s: State, c: RewardConfig) -> Value:
+    """Comfort charged on braking only: −(min(0, a)/g)²."""
+    braking_g = _ops(s.a).minimum(0.0, s.a) / c.g
+    return -(braking_g * braking_g)
+
+
+def _excess(v: Value, bound: Value, v_lim: Value) -> Value:
+    """−((v − bound)₊ / v_lim)²: the squared share of the limit by which v exceeds `bound` (m/s)."""
+    over = _ops(v, bound).maximum(0.0, v - bound) / v_lim
+    return -(over * over)
+
+
+def overspeed(s: State, c: RewardConfig) -> Value:
+    """−((v − v_lim)₊ / v_lim)²: zero at or below the limit."""
+    return _excess(s.v, s.v_lim, s.v_lim)
+
+
+def anticipation(s: State, c: RewardConfig) -> Value:
+    """−((v − v_safe)₊ / v_lim)², v_safe = √(v_lim_next² + 2 b_c d_lim_next) (m/s)."""
+    ops = _ops(s.v, s.v_lim_next, s.d_lim_next)
+    v_safe = ops.sqrt(s.v_lim_next * s.v_lim_next + 2.0 * c.comfortable_decel * s.d_lim_next)
+    return _excess(s.v, v_safe, s.v_lim)
+
+
+def stop_demand(s: State, c: RewardConfig) -> Value:
+    """−((v − v_stop)₊ / v_lim)², v_stop = √(2 b_c (d_stop − d*)₊) (m/s)."""
+    ops = _ops(s.v, s.d_stop)
+    v_stop = ops.sqrt(2.0 * c.comfortable_decel * ops.maximum(0.0, s.d_stop - c.d_star))
+    return _excess(s.v, v_stop, s.v_lim)
+
+
+def progress(s: State, c: RewardConfig) -> Value:
+    """min(1, v/v_lim): speed wanted up to the limit (≥ 0, the only term that rewards)."""
+    return _ops(s.v, s.v_lim).minimum(1.0, s.v / s.v_lim)
+
+
+TERMS: dict[str, Term] = {
+    term.name: term
+    for term in (
+        Term("stop", "1", stop, ("v", "d_stop"), ran_stop=-1.0),
+        Term("paper_speed", "m/s", paper_speed, ("v", "v_lim")),
+        Term("paper_comfort", "m/s²", paper_comfort, ("a",)),
+        Term("speed", "1", speed, ("v", "v_lim")),
+        Term("comfort", "1", comfort, ("a",)),
+        Term("braking", "1", braking, ("a",)),
+        Term("overspeed", "1", overspeed, ("v", "v_lim")),
+        Term("anticipation", "1", anticipation, ("v", "v_lim", "v_lim_next", "d_lim_next")),
+        Term("stop_demand", "1", stop_demand, ("v", "d_stop", "v_lim")),
+        Term("progress", "1", progress, ("v", "v_lim")),
+    )
+}
+"""Every reward term, by name."""
+
+FEATURE_SETS: dict[str, tuple[str, ...]] = {
+    "paper": ("stop", "paper_speed", "paper_comfort"),
+    "smooth": ("stop", "speed", "comfort"),
+    "braking": ("stop", "speed", "braking"),
+}
+"""The named feature sets (docs/design.md, "Reward learning"): `paper`, the paper's equations;
+`smooth`, the same intentions with terms that vary on every step; `braking`, `smooth` with comfort
+charged on braking only. A config may instead list term names."""
+
+
+FeatureSpec = str | tuple[str, ...]
+"""A feature set: the name of one of `FEATURE_SETS`, or a tuple of term names."""
+
+
+def check_feature_set(spec: str | Sequence[str]) -> FeatureSpec:
+    """`spec` as a `FeatureSpec` (a list becomes a tuple) if it names a set or lists known terms, each
+    once; otherwise `InputError` (a ValueError) naming the unknown name and the choices."""
+    if isinstance(spec, str):
+        if spec not in FEATURE_SETS:
+            raise InputError(
+                f"unknown reward feature set {spec!r} (choose from {', '.join(FEATURE_SETS)}, "
+                "or list terms)"
+            )
+        return spec
+    names = tuple(spec)
+    if not names or not all(isinstance(n, str) for n in names):
+        raise InputError(f"a feature set lists one or more term names, got {list(names)!r}")
+    unknown = [n for n in names if n not in TERMS]
+    if unknown:
+        raise InputError(
+            f"unknown reward term(s) {', '.join(map(repr, unknown))} (known: {', '.join(TERMS)})"
+        )
+    if len(set(names)) != len(names):
+        raise InputError(f"a feature set names each term once, got {list(names)!r}")
+    return names
+
+
+def terms_of(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """The term names of a feature set (a set's name or a list of terms), in column order."""
+    spec = check_feature_set(spec)
+    return FEATURE_SETS[spec] if isinstance(spec, str) else spec
+
+
+def columns_read(terms: Sequence[str]) -> tuple[str, ...]:
+    """The state columns that any of `terms` reads, in `COLUMNS` order."""
+    read = {column for name in terms for column in TERMS[name].reads}
+    return tuple(column for column in COLUMNS if column in read)
+
+
+def ran_stop_features(terms: Sequence[str]) -> np.ndarray:
+    """(q,) ϕ_abs after running the stop sign: each term's `ran_stop` value."""
+    return np.array([TERMS[name].ran_stop for name in terms])
