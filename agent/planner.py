@@ -8,9 +8,9 @@ a known road, so the optimum of ωᵀϕ can be
 computed instead of learned: dynamic programming on a grid of (d_stop, v).
 
 With H(s) = V(s) − ωᵀϕ(s), the value less the reward of the state itself (which depends on the
-previous action, the comfort term), the Bellman equation of the env's returns (`irl.reward_features.episode_features`:
-the reward of s_k on every step, the terminal state's once and ϕ_abs from then on) over a pedal p
-held for m steps s_1 … s_m is
+previous action, the comfort term), the Bellman equation of the env's returns
+(`irl.reward_features.episode_features`: the reward of s_k on every step, the terminal state's once
+and ϕ_abs from then on) over a pedal p held for m steps s_1 … s_m is
 
     H(s_0) = max_p [ Σ_{j=1..m} γ^j ωᵀϕ(s_j) + γ^m H(s_m) ],
 
