@@ -21,7 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from irl.reward_features import RAN_STOP_FEATURES, features_of_state, state_columns, terminal_tail
+from irl.reward_features import features_of_state, state_columns, terminal_tail
+from irl.reward_terms import ran_stop_features
 from sumo_net.dynamics import G
 
 HERE = Path(__file__).resolve().parent
@@ -78,10 +79,10 @@ def episode_features(trajectory, speed, comfort, gamma: float) -> np.ndarray:
     """(T, 3) features of the action steps, the project's terminal tail in the last row
     (`irl.reward_features.terminal_tail`): s_T once, then at rest ϕ(v = 0, a = 0), or (−1, 0, 0) after
     running the sign."""
-    v, a, d, vl = state_columns(trajectory)
+    v, a, d, vl, _, _ = state_columns(trajectory)
     features = np.column_stack([_stop(v, d), speed(v, vl), comfort(a)])
     if trajectory.outcome == "ran_stop":
-        absorbing = np.array(RAN_STOP_FEATURES)
+        absorbing = ran_stop_features(("stop", "speed", "comfort"))
     else:  # at rest a candidate's ϕ2, ϕ3 need not be 0 (tracking the limit: −1)
         absorbing = np.array([_stop(0.0, d[-1]), speed(0.0, 1.0), comfort(0.0)])
     tail = terminal_tail(features[-1:], absorbing[None, :], [trajectory.outcome], gamma)

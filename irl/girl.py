@@ -41,6 +41,19 @@ is subtracted there too. That is exactly zero padding, and it keeps the baseline
 (E[Σ_{l≤t} ∇log π_l] = 0 at every t), which masking the cumulative score would not when episode
 lengths depend on the actions.
 
+Rules and style (`recover_split`, docs/design.md "The split between rules and style"): the map states
+the limits and the stop, so the rule terms may carry known, fixed weights w_r, and only the style
+terms' ω_s are recovered,
+
+    ω_s = argmin_{ω ≥ 0} ‖J_r w_r + J_s ω‖²,
+
+a non-negative least squares. Departure from GIRL's simplex problem: the fixed rule weights set the
+scale of ω, so no Σ ω = 1 constraint is needed (and none would be consistent with them). The
+scale-free residual of the split is ‖J_r w_r + J_s ω_s‖ / ‖J_r w_r‖: 0 when some style makes the
+expert stationary, 1 when no style helps (ω_s = 0 is feasible, so it is never above 1). A rule
+whose column is ~0 at the expert (a hinge the demonstrator never touches) cannot set that scale:
+when ‖J_r w_r‖ is ~0 the split is refused.
+
 Identifiability: a feature that is never active has a zero column, and the simplex vertex on it
 gives ‖J ω‖ = 0 whatever the data. Columns whose norm is below ``DROP_TOLERANCE`` of the largest are
 left out (weight exactly 0) and reported; the singular values of the column-normalised kept Jacobian
@@ -49,10 +62,13 @@ measure how well the remaining weights are pinned down.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import partial
 from typing import Literal
 
 import numpy as np
+import scipy.optimize
 
 from irl.simplex import minimize_on_simplex
 
@@ -180,7 +196,8 @@ def recover(
     weights = _weights(jac, kept)
     intervals = None
     if n_bootstrap > 0:
-        intervals = _bootstrap_intervals(credit, gain, labels, baseline, kept, int(n_bootstrap), seed)
+        solve = partial(_weights, kept=kept)
+        intervals = _bootstrap_intervals(credit, gain, labels, baseline, solve, int(n_bootstrap), seed)
     return GirlResult(
         weights=weights,
         jacobian=jac,
@@ -338,14 +355,14 @@ def _bootstrap_intervals(
     gain: np.ndarray,
     labels: np.ndarray,
     baseline: bool,
-    kept: np.ndarray,
+    solve: Callable[[np.ndarray], np.ndarray],
     n_bootstrap: int,
     seed: int | None,
 ) -> np.ndarray:
     """5 %–95 % percentile intervals (q, 2) of ω over resamples of the N episodes with replacement.
 
-    Each resample re-estimates J (baselines included, each episode in its own group) and solves on
-    the full-data kept set.
+    Each resample re-estimates J (baselines included, each episode in its own group) and solves it
+    with `solve` (J (d, q) → ω (q,)): on the full-data kept set.
     """
     rng = np.random.default_rng(seed)
     n_episodes = credit.shape[0]
@@ -353,5 +370,97 @@ def _bootstrap_intervals(
     for b in range(n_bootstrap):
         index = rng.integers(0, n_episodes, size=n_episodes)
         jac = _likelihood_ratio(credit[index], gain[index], baseline, labels[index])
-        samples[b] = _weights(jac, kept)
+        samples[b] = solve(jac)
     return np.percentile(samples, [5.0, 95.0], axis=0).T
+
+
+def recover_split(
+    scores: np.ndarray,
+    features: np.ndarray,
+    gamma: float,
+    rules: Mapping[int, float],
+    mask: np.ndarray | None = None,
+    estimator: Estimator = "gpomdp",
+    baseline: bool = True,
+    n_bootstrap: int = 0,
+    seed: int | None = None,
+    groups: np.ndarray | None = None,
+) -> GirlResult:
+    """GIRL with the rule terms' weights fixed: ω_s = argmin_{ω ≥ 0} ‖J_r w_r + J_s ω‖² (the module
+    docstring), the arguments as `recover`'s, `rules` = {column index: its fixed weight > 0}.
+
+    The weights returned are (w_r, ω_s) divided by their sum, on the simplex like `recover`'s (a
+    positive factor moves no optimum, and the learners keep one reward scale); `scale_free_residual` is
+    ‖J_r w_r + J_s ω_s‖ / ‖J_r w_r‖, and `scale_free_weights` the weights times the column norms
+    (the weights on unit-norm columns), normalised. Style columns below ``DROP_TOLERANCE`` get 0.
+
+    Raises:
+        ValueError: on invalid inputs (as `recover`), rules outside the columns, a non-positive rule
+            weight, no style column, or rules whose gradient J_r w_r is ~0 (they cannot set the scale).
+    """
+    step_scores, rewards = _prepared(scores, features, gamma, mask, estimator)
+    q = rewards.shape[2]
+    fixed = _rule_weights(rules, q)
+    credit, gain = _credit_and_gain(step_scores, rewards, estimator)
+    labels = _group_labels(groups, len(credit))
+    jac = _likelihood_ratio(credit, gain, baseline, labels)
+    norms = np.linalg.norm(jac, axis=0)
+    largest = float(norms.max())
+    is_rule = ~np.isnan(fixed)
+    kept = is_rule | (norms >= DROP_TOLERANCE * largest)
+    if np.linalg.norm(jac[:, is_rule] @ fixed[is_rule]) <= DROP_TOLERANCE * largest:
+        raise ValueError(
+            "the rule terms' policy gradient J_r w_r is ~0 at the expert: they cannot set the scale "
+            "of ω (fix an active term, e.g. stop)"
+        )
+    solve = partial(_split_weights, fixed=fixed, kept=kept)
+    weights = solve(jac)
+    intervals = None
+    if n_bootstrap > 0:
+        intervals = _bootstrap_intervals(credit, gain, labels, baseline, solve, int(n_bootstrap), seed)
+    on_units = weights * norms
+    unit_columns = jac[:, kept] / norms[kept]
+    return GirlResult(
+        weights=weights,
+        jacobian=jac,
+        gradient_norm=float(np.linalg.norm(jac @ weights)),
+        column_norms=norms / largest,
+        dropped=tuple(int(i) for i in np.flatnonzero(~kept)),
+        singular_values=np.linalg.svd(unit_columns, compute_uv=False),
+        intervals=intervals,
+        scale_free_residual=split_residual(jac, weights, is_rule),
+        scale_free_weights=on_units / on_units.sum(),
+    )
+
+
+def _rule_weights(rules: Mapping[int, float], q: int) -> np.ndarray:
+    """(q,) each rule column's fixed weight, NaN on the style columns; checked."""
+    fixed = np.full(q, np.nan)
+    for index, weight in rules.items():
+        if not 0 <= index < q:
+            raise ValueError(f"rule column {index} is not one of the {q} feature columns")
+        if not (np.isfinite(weight) and weight > 0.0):
+            raise ValueError(f"a rule weight must be a positive number, got {weight}")
+        fixed[index] = float(weight)
+    if not rules or len(rules) == q:
+        raise ValueError(f"the split needs one or more rule columns and one or more style columns, got "
+                         f"{len(rules)} rules of {q} columns")  # fmt: skip
+    return fixed
+
+
+def _split_weights(jac: np.ndarray, fixed: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """(q,) (w_r, ω_s) / Σ with ω_s the NNLS argmin of ‖J_r w_r + J_s ω‖ over the kept style columns
+    (0 on the others); jac (d, q), fixed (q,) NaN on style columns, kept (q,) bool."""
+    is_rule = ~np.isnan(fixed)
+    style = kept & ~is_rule
+    weights = np.where(is_rule, fixed, 0.0)
+    if style.any():
+        target = -(jac[:, is_rule] @ fixed[is_rule])
+        weights[style] = scipy.optimize.nnls(jac[:, style], target)[0]
+    return weights / weights.sum()
+
+
+def split_residual(jac: np.ndarray, weights: np.ndarray, is_rule: np.ndarray) -> float:
+    """‖J ω‖ / ‖J_r ω_r‖: the split's scale-free residual (module docstring); jac (d, q), weights
+    (q,), is_rule (q,) bool. Free of the weights' scale: the same for ω and c ω."""
+    return float(np.linalg.norm(jac @ weights) / np.linalg.norm(jac[:, is_rule] @ weights[is_rule]))

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,15 +19,16 @@ import numpy as np
 import pandas as pd
 
 from irl.demos.dataset import DemoSet, check_recorded_scenario
-from irl.girl import ESTIMATORS, GirlResult, recover
+from irl.girl import ESTIMATORS, GirlResult, recover, recover_split
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
 from irl.policy_io import LINEAR, ExpertClass, load_gaussian_policy
 from irl.reward_features import (
     DEFAULT_CONFIG,
-    FEATURE_NAMES,
+    FEATURE_SETS,
     PAPER_WEIGHTS,
     RewardConfig,
     check_feature_set,
+    terms_of,
 )
 from sumo_net.errors import InputError
 from sumo_net.pools import make_pool
@@ -35,6 +37,10 @@ from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
 PIN_WIDTH = 0.25
 """A weight whose 5–95 % bootstrap interval is wider than this is not pinned by the data."""
 
+OBJECTIVE_SIMPLEX = "simplex: argmin over the simplex of ‖J ω‖ (GIRL's)"
+OBJECTIVE_SPLIT = "split: rule weights fixed, style ω = argmin_{ω ≥ 0} ‖J_r w_r + J_s ω‖ (NNLS)"
+"""girl.json's `objective`: which problem gave ω (`irl.girl.recover`, `irl.girl.recover_split`)."""
+
 BOOTSTRAP_MODES = ("fixed", "full")
 """fixed: θ_E held at the policy given (its fit on the whole set); full: θ_E refitted on each
 resample of the episodes."""
@@ -42,9 +48,11 @@ resample of the episodes."""
 
 @dataclass(frozen=True)
 class GirlSettings:
-    """How GIRL is run: reward features, gradient source, estimator, bootstrap resamples and mode."""
+    """How GIRL is run: reward features, gradient source, estimator, bootstrap resamples and mode, and
+    the rule terms' fixed weights (`rules`; empty: GIRL's simplex problem, the paper's)."""
 
-    features: str = "smooth"
+    features: str | tuple[str, ...] = "smooth"
+    """A feature set's name (`irl.reward_terms.FEATURE_SETS`) or a list of term names."""
     source: str = "rollouts"
     """`rollouts` (on-policy episodes of θ_E) by default, not the paper's `demos`: the demonstrations are
     not samples of θ_E, and the exact optimum of their ω drives like none of the styles
@@ -53,9 +61,13 @@ class GirlSettings:
     bootstrap: int = 100
     seed: int = 0
     bootstrap_mode: str = "fixed"
+    rules: Mapping[str, float] = field(default_factory=dict)
+    """{term: fixed weight > 0} of the rule terms (`irl.girl.recover_split`): GIRL then recovers only
+    the other terms' weights, by non-negative least squares. Empty: the simplex problem."""
 
     def __post_init__(self) -> None:
-        check_feature_set(self.features)
+        object.__setattr__(self, "features", check_feature_set(self.features))
+        self.rule_columns()
         choices = {"source": SOURCES, "estimator": ESTIMATORS, "bootstrap_mode": BOOTSTRAP_MODES}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
@@ -69,14 +81,40 @@ class GirlSettings:
                 "bootstrap_mode full refits θ_E on resampled demonstrations: use --source demos"
             )
 
+    def rule_columns(self) -> dict[int, float]:
+        """`rules` as {feature column: fixed weight}; `InputError` naming a rule that is not a term of
+        the feature set, a weight that is not a positive number, or rules on every term."""
+        if not isinstance(self.rules, Mapping):
+            raise InputError(f"rules must be a table of term = weight, got {self.rules!r}")
+        terms = terms_of(self.features)
+        columns = {}
+        for name, weight in self.rules.items():
+            if name not in terms:
+                raise InputError(f"rule {name!r} is not a term of the features ({', '.join(terms)})")
+            positive = isinstance(weight, int | float) and not isinstance(weight, bool)
+            if not (positive and np.isfinite(weight) and weight > 0):
+                raise InputError(f"rule {name} = {weight!r}: a fixed weight must be a positive number")
+            columns[terms.index(name)] = float(weight)
+        if self.rules and len(columns) == len(terms):
+            raise InputError("rules fix every term: leave one or more style terms for GIRL")
+        return columns
+
 
 def fit_girl(
-    inputs: GirlInputs, gamma: float = GIRL_GAMMA, n_bootstrap: int = 0, seed: int = 0, **options
+    inputs: GirlInputs,
+    gamma: float = GIRL_GAMMA,
+    n_bootstrap: int = 0,
+    seed: int = 0,
+    rules: Mapping[int, float] | None = None,
+    **options,
 ) -> GirlResult:
-    """`irl.girl.recover` on the driving arrays, with their baseline groups."""
+    """`irl.girl.recover` on the driving arrays, with their baseline groups; with `rules` ({column:
+    fixed weight}), `irl.girl.recover_split` (the rule terms fixed, the style terms by NNLS)."""
     arrays = (inputs.scores, inputs.features, gamma)
-    options = {"groups": inputs.groups, **options}
-    return recover(*arrays, mask=inputs.mask, n_bootstrap=n_bootstrap, seed=seed, **options)
+    options = {"groups": inputs.groups, "mask": inputs.mask, "n_bootstrap": n_bootstrap, **options}
+    if rules:
+        return recover_split(*arrays, rules, seed=seed, **options)
+    return recover(*arrays, seed=seed, **options)
 
 
 def bootstrap_refit(
@@ -108,9 +146,7 @@ def bootstrap_refit(
         policy = fit_expert(resampled, fit_on, policy_class=policy_class).policy
         chosen = [trajectories[i] for i in sample]
         inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma)
-        weights.append(
-            recover(inputs.scores, inputs.features, gamma, mask=inputs.mask, **options).weights
-        )
+        weights.append(fit_girl(inputs, gamma, **options).weights)
     return np.percentile(np.array(weights), [5.0, 95.0], axis=0).T
 
 
@@ -130,14 +166,16 @@ def fit_reward(
         )
     start = time.perf_counter()
     result = fit_girl(
-        inputs, GIRL_GAMMA, settings.bootstrap, settings.seed, estimator=settings.estimator
-    )
+        inputs, GIRL_GAMMA, settings.bootstrap, settings.seed, settings.rule_columns(),
+        estimator=settings.estimator,
+    )  # fmt: skip
     summary = girl_summary(result, inputs, settings, time.perf_counter() - start)
     if settings.bootstrap_mode == "full" and settings.bootstrap > 0:
         fit_on = policy.info.get("fit_on", "good")
         bounds = bootstrap_refit(
             demos, settings.features, fit_on, settings.bootstrap, settings.seed,
             policy_class=ExpertClass.of(policy), estimator=settings.estimator,
+            rules=settings.rule_columns(),
         )  # fmt: skip
         summary["intervals"] = bounds.tolist()
         summary["bootstrap_mode"] = "full: θ_E refitted on each resample"
@@ -149,21 +187,27 @@ def fit_reward(
 def girl_summary(
     result: GirlResult, inputs: GirlInputs, settings: GirlSettings, seconds: float
 ) -> dict[str, Any]:
-    """GIRL's result and how it was obtained: the `girl.json` that REINFORCE and DDPG read."""
+    """GIRL's result and how it was obtained: the `girl.json` that REINFORCE and DDPG read (weights keyed
+    by term name, the list of terms, the rule weights and the objective)."""
     singular = result.singular_values
+    terms = terms_of(settings.features)
+    spec = settings.features
     return {
-        "weights": dict(zip(FEATURE_NAMES, result.weights.tolist(), strict=True)),
+        "weights": dict(zip(terms, result.weights.tolist(), strict=True)),
+        "terms": list(terms),
+        "rules": dict(settings.rules),
+        "objective": OBJECTIVE_SPLIT if settings.rules else OBJECTIVE_SIMPLEX,
         "intervals": None if result.intervals is None else result.intervals.tolist(),
         "column_norms": result.column_norms.tolist(),
-        "dropped": [FEATURE_NAMES[i] for i in result.dropped],
+        "dropped": [terms[i] for i in result.dropped],
         "singular_values": singular.tolist(),
         "conditioning": float(singular[-1] / singular[0]),
         "gradient_norm": result.gradient_norm,
         "on_vertex": bool(np.max(result.weights) > 0.999),
         "scale_free_residual": result.scale_free_residual,
-        "scale_free_weights": dict(zip(FEATURE_NAMES, result.scale_free_weights.tolist(), strict=True)),
-        "unpinned": unpinned(result),
-        "feature_set": settings.features,
+        "scale_free_weights": dict(zip(terms, result.scale_free_weights.tolist(), strict=True)),
+        "unpinned": unpinned(result, terms),
+        "feature_set": spec if isinstance(spec, str) else list(spec),
         "reward_config": DEFAULT_CONFIG.as_dict(),
         "source": settings.source,
         "estimator": settings.estimator,
@@ -173,17 +217,17 @@ def girl_summary(
         "episodes": int(inputs.mask.shape[0]),
         "steps": int(inputs.mask.sum()),
         "seconds": seconds,
-        "paper_weights": list(PAPER_WEIGHTS),
+        "paper_weights": list(PAPER_WEIGHTS) if terms == FEATURE_SETS["paper"] else None,
     }
 
 
-def unpinned(result: GirlResult) -> list[str]:
-    """The features whose weight the data do not determine: dropped (a Jacobian column ~0), or with a
+def unpinned(result: GirlResult, terms: tuple[str, ...]) -> list[str]:
+    """The terms whose weight the data do not determine: dropped (a Jacobian column ~0), or with a
     bootstrap interval wider than `PIN_WIDTH`. Their reported weight is not a measured preference."""
-    names = [FEATURE_NAMES[i] for i in result.dropped]
+    names = [terms[i] for i in result.dropped]
     if result.intervals is not None:
         wide = result.intervals[:, 1] - result.intervals[:, 0] > PIN_WIDTH
-        names += [name for name, w in zip(FEATURE_NAMES, wide, strict=True) if w and name not in names]
+        names += [name for name, w in zip(terms, wide, strict=True) if w and name not in names]
     return names
 
 
@@ -198,25 +242,36 @@ def girl_gamma(girl_json: Path) -> float:
 def format_girl(summary: dict[str, Any]) -> str:
     """GIRL's weights with intervals, column norms and conditioning, the paper's ω beside them, and
     warnings where the data pin ω only weakly."""
-    how = f"{summary['feature_set']} features, {summary['source']} gradients, {summary['estimator']}"
+    features = summary["feature_set"]
+    features = features if isinstance(features, str) else " + ".join(features)
+    how = f"{features} features, {summary['source']} gradients, {summary['estimator']}"
     size = f"{summary['episodes']} episodes, {summary['steps']} steps"
     lines = [f"GIRL ({how}, γ {summary['gamma']}): {size}, {summary['seconds']:.2f} s"]
-    lines.append(f"  {'feature':8s} {'ω':>7s} {'5 %':>7s} {'95 %':>7s} {'|J col|':>8s} {'paper ω':>8s}")
-    intervals = summary["intervals"] or [[float("nan")] * 2] * len(summary["weights"])
-    columns = (summary["column_norms"], summary["paper_weights"])
+    lines.append(f"  objective {summary['objective']}")
+    lines.append(f"  {'term':13s} {'ω':>7s} {'5 %':>7s} {'95 %':>7s} {'|J col|':>8s} {'paper ω':>8s}")
+    n = len(summary["weights"])
+    intervals = summary["intervals"] or [[float("nan")] * 2] * n
+    columns = (summary["column_norms"], summary["paper_weights"] or [float("nan")] * n)
     rows = zip(summary["weights"].items(), intervals, *columns, strict=True)
     for (name, weight), (low, high), norm, paper in rows:
-        lines.append(f"  {name:8s} {weight:7.4f} {low:7.4f} {high:7.4f} {norm:8.4f} {paper:8.4f}")
+        rule = " (rule)" if name in summary["rules"] else ""
+        lines.append(f"  {name:13s} {weight:7.4f} {low:7.4f} {high:7.4f} {norm:8.4f} {paper:8.4f}{rule}")
     values = np.array2string(np.array(summary["singular_values"]), precision=3)
     lines.append(
         f"  ‖Jω‖ {summary['gradient_norm']:.3g}; singular values of the column-normalised J {values}"
     )
     lines.append(f"  conditioning σ_min/σ_max {summary['conditioning']:.3g}")
     free = " · ".join(f"{w:.3f}" for w in summary["scale_free_weights"].values())
-    lines.append(
-        f"  scale-free residual min ‖Ĵω‖ {summary['scale_free_residual']:.3f} at ω [{free}] "
-        "(unit-norm columns; 0: some ω makes θ_E stationary, 1: none beats one feature)"
-    )
+    if summary["rules"]:
+        lines.append(
+            f"  scale-free residual ‖J_r w_r + J_s ω_s‖ / ‖J_r w_r‖ {summary['scale_free_residual']:.3f}"
+            " (0: the style makes θ_E stationary, 1: no style helps)"
+        )
+    else:
+        lines.append(
+            f"  scale-free residual min ‖Ĵω‖ {summary['scale_free_residual']:.3f} at ω [{free}] "
+            "(unit-norm columns; 0: some ω makes θ_E stationary, 1: none beats one feature)"
+        )
     lines += [
         f"warning: the data cannot identify {name!r} (Jacobian column ~0): weight 0"
         for name in summary["dropped"]

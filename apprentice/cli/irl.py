@@ -7,7 +7,8 @@ from pathlib import Path
 
 from apprentice.cli.flag_types import in_range, workers
 from irl.policy_io import POLICY_CLASSES
-from irl.reward_features import FEATURE_SETS
+from irl.reward_terms import FEATURE_SETS, TERMS, check_feature_set
+from sumo_net.errors import InputError
 from sumo_net.files import write_json
 from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
 
@@ -41,12 +42,34 @@ def _fit(args: argparse.Namespace) -> None:
     from irl.reward_fit import GirlSettings, fit_reward, format_girl
 
     settings = GirlSettings(
-        args.features, args.source, args.estimator, args.bootstrap, args.seed, args.bootstrap_mode
-    )
+        args.features, args.source, args.estimator, args.bootstrap, args.seed, args.bootstrap_mode,
+        args.rules,
+    )  # fmt: skip
     summary = fit_reward(args.demos, args.policy, settings, args.workers)
     write_json(args.out, summary)
     print(format_girl(summary))
     print(f"wrote {args.out}")
+
+
+def feature_spec(text: str) -> str | tuple[str, ...]:
+    """The argparse `type` of `--features`: a feature set's name, or term names joined by commas."""
+    try:
+        return check_feature_set(text if text in FEATURE_SETS else tuple(text.split(",")))
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def rule_weights(text: str) -> dict[str, float]:
+    """The argparse `type` of `--rules`: `term=weight` pairs joined by commas, e.g. stop=1,overspeed=20
+    (checked against the feature set by `GirlSettings`)."""
+    rules = {}
+    for pair in text.split(","):
+        name, _, weight = pair.partition("=")
+        try:
+            rules[name.strip()] = float(weight)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected term=weight, got {pair!r}") from None
+    return rules
 
 
 def add_commands(irl_commands) -> None:
@@ -73,10 +96,16 @@ def add_commands(irl_commands) -> None:
     fit.add_argument("--policy", type=Path, help="expert_policy.npz (default: fit on the good episodes)")
     fit.add_argument(
         "--features",
-        choices=list(FEATURE_SETS),
+        type=feature_spec,
         default="smooth",
-        help="reward features (default smooth: the paper's hinges are 0 on good driving, see README)",
+        help=f"reward features: a set ({', '.join(FEATURE_SETS)}; default smooth: the paper's hinges "
+        f"are 0 on good driving, see README) or terms joined by commas ({', '.join(TERMS)})",
     )
+    fit.add_argument(
+        "--rules", type=rule_weights, default={},
+        help="rule terms' fixed weights, e.g. stop=1,overspeed=20: GIRL then recovers only the other "
+        "terms' weights (non-negative least squares); default none: GIRL's simplex problem",
+    )  # fmt: skip
     fit.add_argument(
         "--source",
         choices=["demos", "rollouts"],

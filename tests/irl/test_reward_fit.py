@@ -16,9 +16,13 @@ from irl.reward_fit import (
     girl_summary,
     unpinned,
 )
+from irl.reward_terms import FEATURE_SETS
 from sumo_net import RolloutPool
 from tests.helpers import make_set
 from tests.irl.lqr import GAMMA, N_EPISODES, TRUE_WEIGHTS, simulate_lqr
+
+
+SMOOTH = FEATURE_SETS["smooth"]
 
 
 def _result(n_bootstrap: int = 50):
@@ -28,14 +32,14 @@ def _result(n_bootstrap: int = 50):
 
 def test_wide_intervals_and_dropped_features_are_reported_unpinned():
     result, _, _ = _result()
-    assert unpinned(result) == [
+    assert unpinned(result, SMOOTH) == [
         name
         for name, (low, high) in zip(("stop", "speed", "comfort"), result.intervals, strict=True)
         if high - low > PIN_WIDTH
     ]
     wide = replace(result, intervals=np.array([[0.0, 0.9], [0.1, 0.2], [0.3, 0.35]]), dropped=(2,))
-    assert unpinned(wide) == ["comfort", "stop"]
-    assert unpinned(replace(result, intervals=None, dropped=())) == []
+    assert unpinned(wide, SMOOTH) == ["comfort", "stop"]
+    assert unpinned(replace(result, intervals=None, dropped=()), SMOOTH) == []
 
 
 def test_the_summary_carries_the_scale_free_residual_and_warns_for_unpinned_weights():
