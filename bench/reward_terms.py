@@ -1,0 +1,225 @@
+"""Reward terms on roads: which feature set, recovered by GIRL on a family, has an optimum that drives
+unseen roads like the SUMO demonstrator?
+
+For each candidate (terms, rule weights or GIRL's simplex, gradient source, expert class): GIRL on the
+demonstrations of the 12 training roads of configs/family.toml (150 SUMO `normal` episodes, 30 bad,
+25–70 km/h; θ_E fitted on the good ones), then `agent.planner.plan` of the recovered reward (at GIRL's
+γ) on each of `--roads` roads of configs/families/unseen.toml (sampling seed 2, as
+`bench/expert_family.py`'s unseen family), driven from 30, 45, 60, 75 and 90 km/h, keeping starts at
+most 1.3 × the road's first limit (the fair rule of issue 24). Against SUMO's driver (the road's car,
+the `normal` preset, nothing drawn) on the same cases: success (`sumo_net.success`), sign runs, and
+the medians of time to stop, peak braking and cruise/limit (`sumo_net.metrics`).
+
+    python bench/reward_terms.py [--roads 4] [--workers 2] [--only NAME ...]
+
+Writes bench/reward_terms.md and bench/reward_terms.json (the table, the command, date and commit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.expert_family import TRAIN_FAMILY, sumo_trajectories  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+UNSEEN_FAMILY = {"family": str(ROOT / "configs/families/unseen.toml"), "seed": 2}
+START_KMH = (30.0, 45.0, 60.0, 75.0, 90.0)
+START_CAP = 1.3
+"""A start is at most this multiple of the road's first limit (issue 24's fair rule)."""
+SMOOTH = ("stop", "speed", "comfort")
+RULES = ("stop", "speed", "comfort", "overspeed", "anticipation")
+CANDIDATES: dict[str, dict] = {
+    "smooth, demos, linear (configs/family.toml)": {"features": "smooth", "source": "demos"},
+    "smooth, rollouts, linear": {"features": "smooth", "source": "rollouts"},
+    "smooth, demos, mlp": {"features": "smooth", "source": "demos", "expert": "mlp"},
+    "smooth, rollouts, mlp": {"features": "smooth", "source": "rollouts", "expert": "mlp"},
+    "smooth + overspeed + anticipation, simplex, demos, mlp": {
+        "features": RULES, "source": "demos", "expert": "mlp"},
+    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), demos, mlp": {
+        "features": RULES, "source": "demos", "expert": "mlp",
+        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), rollouts, mlp": {
+        "features": RULES, "source": "rollouts", "expert": "mlp",
+        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), demos, linear": {
+        "features": RULES, "source": "demos",
+        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+    "smooth + rules + stop_demand, split, demos, mlp": {
+        "features": (*RULES, "stop_demand"), "source": "demos", "expert": "mlp",
+        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+    "progress + comfort + rules, split, demos, mlp": {
+        "features": ("stop", "progress", "comfort", "overspeed", "anticipation"), "source": "demos",
+        "expert": "mlp", "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+}  # fmt: skip
+"""name → GirlSettings fields (features, source, rules) and the expert class (default linear)."""
+
+
+def training_data(work: Path, workers: int) -> tuple:
+    """The 12 training roads' demonstrations (made once under `work`) and θ_E of each class."""
+    from apprentice.config import scenario_folders
+    from irl.demos.dataset import DemoSet
+    from irl.demos.generate import DemoSpec, generate_demos
+    from irl.expert_fit import fit_expert
+    from irl.policy_io import LINEAR, ExpertClass
+
+    roads = [str(f) for f in scenario_folders(TRAIN_FAMILY, workers=workers)]
+    path = work / "demos.csv"
+    if not path.is_file():
+        spec = DemoSpec("normal", 150, 30, (25.0, 70.0), 0, roads)
+        generate_demos(spec, workers, path, ["bench/reward_terms.py"])
+    demos = DemoSet.load(path)
+    classes = {"linear": LINEAR, "mlp": ExpertClass("mlp")}
+    experts = {k: fit_expert(demos, "good", policy_class=c).policy for k, c in classes.items()}
+    return demos, experts
+
+
+def unseen_cases(n_roads: int, workers: int) -> list:
+    """The cases: each of `n_roads` unseen roads from every start of `START_KMH` within the cap."""
+    from apprentice.config import scenario_folders
+    from sumo_net.rollout import Case
+    from sumo_net.scenario import Scenario
+
+    roads = scenario_folders({**UNSEEN_FAMILY, "n": n_roads}, workers=workers)
+    cases = []
+    for road in roads:
+        first_limit = Scenario.load(road).limits[0].speed
+        for kmh in START_KMH:
+            if kmh / 3.6 <= START_CAP * first_limit + 1e-9:
+                cases.append(Case(kmh / 3.6, seed=len(cases), scenario=str(road)))
+    return cases
+
+
+def drive_metrics(trajectories: list) -> dict:
+    """Success and sign runs over the cases, and the medians of the style metrics."""
+    from sumo_net.metrics import cruise_ratio, peak_braking, time_to_stop
+    from sumo_net.trajectory import success
+
+    return {
+        "success": float(np.mean([success(t).success for t in trajectories])),
+        "sign_runs": int(sum(t.outcome == "ran_stop" for t in trajectories)),
+        "time_to_stop_s": float(np.nanmedian([time_to_stop(t) for t in trajectories])),
+        "peak_braking_ms2": float(np.median([peak_braking(t) for t in trajectories])),
+        "cruise_ratio": float(np.median([cruise_ratio(t) for t in trajectories])),
+    }
+
+
+def optimum_drives(reward, cases: list, pool) -> list:
+    """The planner's optimum of `reward` on each case's road (planned once per road), driven."""
+    from agent.planner import plan
+    from irl.girl_inputs import GIRL_GAMMA
+    from sumo_net.scenario import Scenario
+
+    trajectories = []
+    for road in dict.fromkeys(case.scenario for case in cases):
+        optimum = plan(reward, GIRL_GAMMA, Scenario.load(road))
+        trajectories += pool.run(optimum, [c for c in cases if c.scenario == road])
+    return trajectories
+
+
+def candidate_row(name: str, spec: dict, data: tuple, cases: list, pool) -> dict:
+    """GIRL's ω and residual for one candidate, and its optimum's metrics on the cases."""
+    from irl.girl_inputs import GIRL_GAMMA, girl_inputs
+    from irl.reward import Reward
+    from irl.reward_fit import GirlSettings, fit_girl
+
+    demos, experts = data
+    settings = GirlSettings(spec["features"], spec["source"], rules=spec.get("rules", {}))
+    expert = experts[spec.get("expert", "linear")]
+    start = time.perf_counter()
+    inputs = girl_inputs(demos, expert, settings.features, settings.source, pool=pool, seed=0)
+    result = fit_girl(inputs, GIRL_GAMMA, 0, 0, settings.rule_columns())
+    reward = Reward(result.weights, settings.features)
+    girl_seconds = time.perf_counter() - start
+    drives = optimum_drives(reward, cases, pool)
+    return {
+        "candidate": name,
+        "weights": dict(zip(reward.terms, result.weights.round(4).tolist(), strict=True)),
+        "residual": result.scale_free_residual,
+        "girl_s": girl_seconds,
+        "plan_and_drive_s": time.perf_counter() - start - girl_seconds,
+        **drive_metrics(drives),
+    }
+
+
+def gaps(row: dict, sumo: dict) -> dict:
+    """The targets' gaps to the demonstrator: relative for time to stop and peak braking, absolute
+    for cruise/limit."""
+    return {
+        "time_to_stop_gap": row["time_to_stop_s"] / sumo["time_to_stop_s"] - 1.0,
+        "peak_braking_gap": row["peak_braking_ms2"] / sumo["peak_braking_ms2"] - 1.0,
+        "cruise_gap": row["cruise_ratio"] - sumo["cruise_ratio"],
+    }
+
+
+def write_report(rows: list[dict], sumo: dict, cases: list, args: argparse.Namespace) -> None:
+    from apprentice.report.blocks import markdown_table
+
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=ROOT).stdout.strip()  # fmt: skip
+    table = pd.DataFrame([{**r, **gaps(r, sumo)} for r in rows]).drop(columns=["weights"])
+    weights = pd.DataFrame([{"candidate": r["candidate"], **r["weights"]} for r in rows])
+    command = f"python bench/reward_terms.py --roads {args.roads} --workers {args.workers}"
+    lines = [
+        "# Reward terms on roads: the optimum of GIRL's ω on unseen roads",
+        "",
+        f"`{command}` ({time.strftime('%Y-%m-%d')}, commit {commit}; 2 shared cores). GIRL on 150 SUMO "
+        f"demonstrations of the 12 training roads of configs/family.toml, then the exact optimum "
+        f"(`agent.planner.plan`, γ 0.995) of the recovered ω on {args.roads} roads of "
+        f"configs/families/unseen.toml (seed 2): {len(cases)} cases from 30–90 km/h, each start at most "
+        f"1.3 × the road's first limit. Gaps are to SUMO's `normal` driver on the same cases: time to "
+        f"stop and peak braking relative (targets ±10 %, ±25 %), cruise/limit absolute (±0.03). "
+        f"Residual: girl.json's scale-free residual (the split's ‖J_r w_r + J_s ω‖ / ‖J_r w_r‖; the "
+        f"simplex's min ‖Ĵω‖; target ≤ 0.1).",
+        "",
+        "SUMO's driver on the same cases: " + ", ".join(f"{k} {v:.3g}" for k, v in sumo.items()),
+        "",
+        markdown_table(table, digits=3),
+        "",
+        "Recovered weights (normalised to sum 1; rule terms at their fixed ratio):",
+        "",
+        markdown_table(weights.fillna(""), digits=4),
+        "",
+    ]
+    (HERE / "reward_terms.md").write_text("\n".join(lines))
+    (HERE / "reward_terms.json").write_text(
+        json.dumps({"command": command, "commit": commit, "sumo": sumo, "rows": rows}, indent=1)
+    )
+
+
+def main() -> None:
+    from sumo_net.rollout import RolloutPool
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--roads", type=int, default=4)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--work", type=Path, default=Path("/tmp/reward_terms"))
+    parser.add_argument("--only", nargs="*", help="candidate names (default: all)")
+    args = parser.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    data = training_data(args.work, args.workers)
+    cases = unseen_cases(args.roads, args.workers)
+    sumo = drive_metrics(sumo_trajectories(cases))
+    print("sumo", sumo, flush=True)
+    rows = []
+    with RolloutPool(args.workers) as pool:
+        for name, spec in CANDIDATES.items():
+            if args.only and name not in args.only:
+                continue
+            rows.append(candidate_row(name, spec, data, cases, pool))
+            print({**rows[-1], **gaps(rows[-1], sumo)}, flush=True)
+            write_report(rows, sumo, cases, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,233 @@
+"""The registry of reward terms: one formula on floats and arrays, the tails, term lists as feature
+sets (GIRL's settings, girl.json, the wrapper), and the split between rules and style."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from irl.girl import _split_weights, recover, recover_split, split_residual
+from irl.reward import Reward, RewardFeatures
+from irl.reward_features import (
+    DEFAULT_CONFIG,
+    episode_features,
+    features_of_state,
+    reward_features,
+    tail_features,
+    terms_of,
+)
+from irl.reward_fit import GirlSettings
+from irl.reward_terms import FEATURE_SETS, TERMS, State, check_feature_set
+from sumo_net import STATE_FIELDS, StopSignEnv, Trajectory
+from sumo_net.errors import InputError
+from tests.irl.lqr import GAMMA as LQR_GAMMA
+from tests.irl.lqr import N_EPISODES, TRUE_WEIGHTS, simulate_lqr
+
+GAMMA = 0.99
+KMH = 1 / 3.6
+ALL = tuple(TERMS)
+
+
+def random_states(n: int, seed: int = 0) -> np.ndarray:
+    """(n, len(STATE_FIELDS)) states over the env's ranges, with limit changes ahead of many."""
+    rng = np.random.default_rng(seed)
+    columns = {
+        "t": rng.uniform(0.0, 60.0, n),
+        "v": rng.uniform(0.0, 35.0, n),
+        "a": rng.uniform(-10.0, 4.0, n),
+        "d_stop": rng.uniform(-2.0, 1000.0, n),
+        "v_lim": rng.uniform(30.0, 100.0, n) * KMH,
+        "v_lim_next": rng.uniform(30.0, 100.0, n) * KMH,
+        "d_lim_next": rng.choice([5.0, 60.0, 300.0, 1000.0], n),
+    }
+    return np.column_stack([columns[name] for name in STATE_FIELDS])
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_every_term_is_one_formula_on_floats_and_on_arrays(name):
+    states = random_states(400, seed=4)
+    term = TERMS[name]
+    columns = [STATE_FIELDS.index(c) for c in ("v", "a", "d_stop", "v_lim", "v_lim_next", "d_lim_next")]
+    vectorised = term.value(State(*(states[:, i] for i in columns)), DEFAULT_CONFIG)
+    assert vectorised.shape == (400,) and vectorised.dtype == np.float64
+    for row, expected in zip(states, vectorised, strict=True):
+        scalar = term.value(State(*(float(row[i]) for i in columns)), DEFAULT_CONFIG)
+        assert type(scalar) is float
+        assert scalar == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert term.unit and term.value.__doc__ and set(term.reads) <= set(STATE_FIELDS)
+
+
+def test_the_new_terms_by_hand():
+    c, v_lim = DEFAULT_CONFIG, 60 * KMH
+    assert TERMS["overspeed"].value(State(v=v_lim, v_lim=v_lim), c) == 0.0
+    assert TERMS["overspeed"].value(State(v=1.1 * v_lim, v_lim=v_lim), c) == pytest.approx(-0.01)
+    # 30 km/h in 100 m: v_safe = √(v_next² + 2 b_c d); 1 m/s above it costs (1/v_lim)²
+    v_safe = math.sqrt((30 * KMH) ** 2 + 2 * c.comfortable_decel * 100.0)
+    ahead = {"v_lim": v_lim, "v_lim_next": 30 * KMH, "d_lim_next": 100.0}
+    assert TERMS["anticipation"].value(State(v=v_safe - 0.1, **ahead), c) == 0.0
+    assert TERMS["anticipation"].value(State(v=v_safe + 1.0, **ahead), c) == pytest.approx(
+        -((1.0 / v_lim) ** 2)
+    )
+    # the braking demand v²/(2 (d − d*)) equals b_c exactly at v_stop = √(2 b_c (d − d*))
+    v_stop = math.sqrt(2 * c.comfortable_decel * (50.0 - c.d_star))
+    assert TERMS["stop_demand"].value(State(v=v_stop, d_stop=50.0, v_lim=v_lim), c) == 0.0
+    past = TERMS["stop_demand"].value(State(v=10.0, d_stop=1.0, v_lim=v_lim), c)
+    assert past == pytest.approx(-((10.0 / v_lim) ** 2))  # at the line: bounded, all of v is excess
+    assert TERMS["progress"].value(State(v=v_lim / 2, v_lim=v_lim), c) == 0.5
+    assert TERMS["progress"].value(State(v=2 * v_lim, v_lim=v_lim), c) == 1.0
+
+
+def test_the_named_sets_keep_their_terms():
+    assert FEATURE_SETS == {
+        "paper": ("stop", "paper_speed", "paper_comfort"),
+        "smooth": ("stop", "speed", "comfort"),
+        "braking": ("stop", "speed", "braking"),
+    }
+    assert terms_of(["stop", "overspeed"]) == ("stop", "overspeed")
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        (("stop", "shiny"), "'shiny'"),
+        ("shiny", "'shiny'"),
+        ((), "one or more"),
+        (("stop", "stop"), "each term once"),
+    ],
+)
+def test_a_bad_feature_set_is_refused_naming_it(spec, message):
+    with pytest.raises(InputError, match=message):
+        check_feature_set(spec)
+    with pytest.raises(InputError, match=message):
+        Reward(np.ones(max(len(spec), 1)), spec)
+    with pytest.raises(InputError, match=message):
+        GirlSettings(features=spec)
+
+
+def test_a_term_that_reads_the_next_limit_needs_it():
+    with pytest.raises(ValueError, match="v_lim_next"):
+        features_of_state(("stop", "anticipation"), 10.0, 0.0, 100.0, 15.0)
+    with pytest.raises(ValueError, match="d_lim_next"):
+        reward_features(("anticipation",), {"v": [1.0], "a": [0.0], "v_lim": [1.0], "v_lim_next": [1.0]})
+    assert len(features_of_state(("stop", "anticipation"), 10.0, 0.0, 100.0, 15.0, v_lim_next=8.0,
+                                 d_lim_next=50.0)) == 2  # fmt: skip
+
+
+def test_the_tail_holds_for_every_term():
+    """stopped: γ ϕ(s_T) + γ²/(1 − γ) ϕ(s_T at rest); ran_stop: ϕ_abs −1 for stop, 0 for the others."""
+    final = dict(zip(STATE_FIELDS, random_states(1, seed=7)[0], strict=True))
+    final.update(v=0.05, a=-2.0, d_stop=20.0, v_lim_next=30 * KMH, d_lim_next=50.0)
+    terminal = reward_features(ALL, {k: [x] for k, x in final.items()})[0]
+    at_rest = reward_features(ALL, {k: [x] for k, x in {**final, "v": 0.0, "a": 0.0}.items()})[0]
+    assert at_rest[ALL.index("stop")] < 0.0
+    assert np.all(np.delete(at_rest, ALL.index("stop")) == 0.0)  # at rest only the stop term is ≠ 0
+    scale = GAMMA**2 / (1 - GAMMA)
+    np.testing.assert_allclose(
+        tail_features(ALL, "stopped", final, GAMMA), GAMMA * terminal + scale * at_rest
+    )
+    ran = np.array([-1.0 if name == "stop" else 0.0 for name in ALL])
+    np.testing.assert_allclose(
+        tail_features(ALL, "ran_stop", final, GAMMA), GAMMA * terminal + scale * ran
+    )
+    assert np.all(tail_features(ALL, "timeout", final, GAMMA) == 0.0)
+
+
+def test_a_reward_on_a_term_list_round_trips_through_girl_json(tmp_path):
+    terms = ("stop", "speed", "comfort", "overspeed", "anticipation")
+    reward = Reward(np.array([0.1, 0.0, 0.6, 0.2, 0.1]), terms)
+    path = tmp_path / "girl.json"
+    path.write_text(json.dumps(reward.as_dict()))
+    back = Reward.from_girl(path)
+    assert back.terms == terms and back.feature_set == terms
+    np.testing.assert_array_equal(back.weights, reward.weights)
+    assert json.loads(path.read_text())["weights"]["anticipation"] == 0.1
+    smooth = Reward(np.array([0.2, 0.3, 0.5]), "smooth")
+    path.write_text(json.dumps(smooth.as_dict()))
+    assert Reward.from_girl(path).feature_set == "smooth"
+    with pytest.raises(InputError, match="needs 5 weights"):
+        Reward(np.ones(3), terms)
+
+
+def test_the_wrapper_reports_each_term_by_name_and_the_returns_match(limit_drop_scenario):
+    terms = ("stop", "comfort", "overspeed", "anticipation", "stop_demand", "progress")
+    env = StopSignEnv(limit_drop_scenario.folder)
+    try:
+        wrapper = RewardFeatures(env, feature_set=terms, gamma=GAMMA)
+        _, info = wrapper.reset(seed=0, options={"initial_speed": 60 * KMH})
+        states, reported = [info["state"]], []
+        while True:
+            _, _, terminated, truncated, info = wrapper.step(np.array([0.6], dtype=np.float32))
+            states.append(info["state"])
+            reported.append(info["reward_features"])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    assert all(list(r) == list(terms) for r in reported) and list(info["tail"]) == list(terms)
+    rows = np.array([[s[f] for f in STATE_FIELDS] for s in states])
+    trajectory = Trajectory(rows, np.full(len(reported), 0.6), info["outcome"], info["d_final"])
+    expected = episode_features(terms, trajectory, GAMMA)
+    np.testing.assert_allclose([list(r.values()) for r in reported], expected, rtol=1e-12, atol=1e-12)
+    assert np.min(expected[:-1, terms.index("anticipation")]) < 0.0  # full throttle into the drop
+
+
+# -- the split between rules and style ----------------------------------------------------------
+
+
+def test_the_split_solves_a_hand_built_jacobian():
+    """J_r w_r = (2, −1); the style columns (−1, 0) and (0, 1) cancel it with ω_s = (2, 1): the
+    weights (1, 2, 1) / 4 and residual 0. A style column that points along J_r w_r gets 0."""
+    jac = np.array([[2.0, -1.0, 0.0, 1.0], [-1.0, 0.0, 1.0, 0.0]])
+    fixed = np.array([1.0, np.nan, np.nan, np.nan])
+    weights = _split_weights(jac, fixed, np.ones(4, dtype=bool))
+    np.testing.assert_allclose(weights, [0.25, 0.5, 0.25, 0.0], atol=1e-12)
+    is_rule = ~np.isnan(fixed)
+    assert split_residual(jac, weights, is_rule) == pytest.approx(0.0, abs=1e-12)
+    # only a style column along J_r w_r: nothing helps, ω_s = 0 and the residual is 1
+    alone = _split_weights(jac[:, [0, 3]], fixed[[0, 3]], np.ones(2, dtype=bool))
+    np.testing.assert_array_equal(alone, [1.0, 0.0])
+    assert split_residual(jac[:, [0, 3]], alone, is_rule[[0, 3]]) == pytest.approx(1.0)
+    assert split_residual(jac, 3.0 * weights + 0.01, is_rule) == pytest.approx(
+        split_residual(jac, weights + 0.01 / 3.0, is_rule)
+    )  # free of the weights' scale
+
+
+def test_the_split_recovers_the_lqr_weights_with_one_fixed():
+    """On the LQR expert of ω* = (0.2, 0.3, 0.5), fixing ω_1 at 0.2 recovers the others by NNLS."""
+    omega = TRUE_WEIGHTS[3]
+    scores, features, _ = simulate_lqr(omega, N_EPISODES, seed=0)
+    result = recover_split(scores, features, LQR_GAMMA, {0: 0.2}, n_bootstrap=20, seed=0)
+    assert np.linalg.norm(result.weights - omega) < 0.05
+    assert result.weights.sum() == pytest.approx(1.0)
+    assert result.scale_free_residual < 0.1 and result.intervals.shape == (3, 2)
+    simplex = recover(scores, features, LQR_GAMMA)
+    np.testing.assert_allclose(result.jacobian, simplex.jacobian)
+
+
+def test_the_split_refuses_rules_that_cannot_set_the_scale():
+    omega = TRUE_WEIGHTS[2]
+    scores, features, _ = simulate_lqr(omega, 200, seed=1)
+    idle = np.concatenate([features, np.zeros((*features.shape[:2], 1))], axis=2)
+    with pytest.raises(ValueError, match="cannot set the scale"):
+        recover_split(scores, idle, LQR_GAMMA, {2: 1.0})
+    with pytest.raises(ValueError, match="positive"):
+        recover_split(scores, features, LQR_GAMMA, {0: 0.0})
+    with pytest.raises(ValueError, match="style columns"):
+        recover_split(scores, features, LQR_GAMMA, {0: 1.0, 1: 1.0})
+
+
+def test_girl_settings_check_the_rules():
+    settings = GirlSettings(
+        features=["stop", "speed", "overspeed"], rules={"stop": 1.0, "overspeed": 20}
+    )
+    assert settings.features == ("stop", "speed", "overspeed")
+    assert settings.rule_columns() == {0: 1.0, 2: 20.0}
+    with pytest.raises(InputError, match="'anticipation' is not a term"):
+        GirlSettings(rules={"anticipation": 1.0})
+    with pytest.raises(InputError, match="positive number"):
+        GirlSettings(rules={"stop": -1.0})
+    with pytest.raises(InputError, match="every term"):
+        GirlSettings(features=["stop", "speed"], rules={"stop": 1.0, "speed": 1.0})
