@@ -24,7 +24,6 @@ from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs
 from irl.policy_io import LINEAR, ExpertClass, load_gaussian_policy
 from irl.reward_features import (
     DEFAULT_CONFIG,
-    FEATURE_SETS,
     PAPER_WEIGHTS,
     RewardConfig,
     check_feature_set,
@@ -217,7 +216,8 @@ def girl_summary(
         "episodes": int(inputs.mask.shape[0]),
         "steps": int(inputs.mask.sum()),
         "seconds": seconds,
-        "paper_weights": list(PAPER_WEIGHTS) if terms == FEATURE_SETS["paper"] else None,
+        "paper_weights": list(PAPER_WEIGHTS) if isinstance(spec, str) else None,  # the named sets
+        # are the paper's three intentions (stop, speed, comfort); a list of terms has no reference
     }
 
 
