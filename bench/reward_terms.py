@@ -37,30 +37,29 @@ UNSEEN_FAMILY = {"family": str(ROOT / "configs/families/unseen.toml"), "seed": 2
 START_KMH = (30.0, 45.0, 60.0, 75.0, 90.0)
 START_CAP = 1.3
 """A start is at most this multiple of the road's first limit (issue 24's fair rule)."""
-SMOOTH = ("stop", "speed", "comfort")
-RULES = ("stop", "speed", "comfort", "overspeed", "anticipation")
+RULED = ("stop", "speed", "comfort", "overspeed", "anticipation")
+RULES = {"stop": 1.0, "overspeed": 100.0, "anticipation": 100.0}
+"""The rule weights of the split: the stop term sets the scale (its column is the active one); the
+limit hinges, which the demonstrator hardly touches, are made strong enough that the optimum keeps to
+the limits (100: 10 % over the limit costs as much as a step of the stop term far from the line)."""
 CANDIDATES: dict[str, dict] = {
-    "smooth, demos, linear (configs/family.toml)": {"features": "smooth", "source": "demos"},
-    "smooth, rollouts, linear": {"features": "smooth", "source": "rollouts"},
-    "smooth, demos, mlp": {"features": "smooth", "source": "demos", "expert": "mlp"},
-    "smooth, rollouts, mlp": {"features": "smooth", "source": "rollouts", "expert": "mlp"},
+    "smooth, simplex, demos, linear (configs/family.toml)": {"features": "smooth", "source": "demos"},
+    "smooth, simplex, rollouts, linear": {"features": "smooth", "source": "rollouts"},
+    "smooth, simplex, demos, mlp": {"features": "smooth", "source": "demos", "expert": "mlp"},
+    "smooth, simplex, rollouts, mlp": {"features": "smooth", "source": "rollouts", "expert": "mlp"},
+    "smooth, split (stop 1), demos, mlp": {
+        "features": "smooth", "source": "demos", "expert": "mlp", "rules": {"stop": 1.0}},
     "smooth + overspeed + anticipation, simplex, demos, mlp": {
-        "features": RULES, "source": "demos", "expert": "mlp"},
-    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), demos, mlp": {
-        "features": RULES, "source": "demos", "expert": "mlp",
-        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
-    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), rollouts, mlp": {
-        "features": RULES, "source": "rollouts", "expert": "mlp",
-        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
-    "smooth + rules, split (stop 1, overspeed 20, anticipation 20), demos, linear": {
-        "features": RULES, "source": "demos",
-        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
-    "smooth + rules + stop_demand, split, demos, mlp": {
-        "features": (*RULES, "stop_demand"), "source": "demos", "expert": "mlp",
-        "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
-    "progress + comfort + rules, split, demos, mlp": {
-        "features": ("stop", "progress", "comfort", "overspeed", "anticipation"), "source": "demos",
-        "expert": "mlp", "rules": {"stop": 1.0, "overspeed": 20.0, "anticipation": 20.0}},
+        "features": RULED, "source": "demos", "expert": "mlp"},
+    "smooth + overspeed + anticipation, split (rules), demos, mlp": {
+        "features": RULED, "source": "demos", "expert": "mlp", "rules": RULES},
+    "smooth + overspeed + anticipation, split (rules), rollouts, mlp": {
+        "features": RULED, "source": "rollouts", "expert": "mlp", "rules": RULES},
+    "smooth + overspeed + anticipation, split (rules), demos, linear": {
+        "features": RULED, "source": "demos", "rules": RULES},
+    "progress + comfort + stop_demand + rules, split (rules), demos, mlp": {
+        "features": ("stop", "progress", "comfort", "stop_demand", "overspeed", "anticipation"),
+        "source": "demos", "expert": "mlp", "rules": RULES},
 }  # fmt: skip
 """name → GirlSettings fields (features, source, rules) and the expert class (default linear)."""
 

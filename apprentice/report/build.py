@@ -38,7 +38,13 @@ from apprentice.report.blocks import (
     render_html,
     render_markdown,
 )
-from apprentice.report.figures import BAND_PERCENTILES, BIN_WIDTH, girl_figure, policy_figure
+from apprentice.report.figures import (
+    BAND_PERCENTILES,
+    BIN_WIDTH,
+    feature_set_label,
+    girl_figure,
+    policy_figure,
+)
 from sumo_net.errors import InputError
 from sumo_net.files import check_owned, locked, write_folder
 from sumo_net.metrics import STYLE_METRICS
@@ -204,7 +210,7 @@ def _girl_blocks(run: Run, figures: Path) -> list[Block]:
         paper = girl.get("paper_weights") or [np.nan] * len(names)
         table = pd.DataFrame(
             {
-                "feature": names,
+                "term": names,
                 "ω": [f"{girl['weights'][n]:.4f}" for n in names],
                 "5 %": [number(4)(low) for low, _ in intervals],
                 "95 %": [number(4)(high) for _, high in intervals],
@@ -215,11 +221,16 @@ def _girl_blocks(run: Run, figures: Path) -> list[Block]:
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as error:
         raise InputError(f"{path}: not a GIRL result ({error!r})") from None
     notes = [
-        f"{girl.get('feature_set', '?')} features, {girl.get('source', '?')} gradients, "
+        f"{feature_set_label(girl)} features, {girl.get('source', '?')} gradients, "
         f"{girl.get('estimator', '?')}, γ {girl.get('gamma', '?')}, {girl.get('episodes', '?')} episodes"
     ]
     if "conditioning" in girl:
         notes.append(f"conditioning σ_min/σ_max {girl['conditioning']:.3g}")
+    if girl.get("rules"):
+        rules = ", ".join(f"{k} {v:g}" for k, v in girl["rules"].items())
+        notes.append(f"rule weights fixed ({rules}), the style's by NNLS")
+    if "scale_free_residual" in girl:
+        notes.append(f"scale-free residual {girl['scale_free_residual']:.3f}")
     if girl.get("dropped"):
         notes.append(f"not identifiable (Jacobian column ≈ 0): {', '.join(girl['dropped'])}")
     if girl.get("on_vertex"):

@@ -159,6 +159,12 @@ def policy_figure(
     return save_figure(fig, out)
 
 
+def feature_set_label(girl: dict[str, Any]) -> str:
+    """girl.json's feature set in words: a set's name, or its terms joined by " + "."""
+    spec = girl.get("feature_set", "?")
+    return spec if isinstance(spec, str) else " + ".join(spec)
+
+
 def girl_figure(girl: dict[str, Any], out: Path) -> Path:
     """GIRL's weights with their bootstrap intervals, the paper's ω beside them, and the column norms."""
     names = list(girl["weights"])
@@ -171,7 +177,7 @@ def girl_figure(girl: dict[str, Any], out: Path) -> Path:
     else:
         errors = None
     ax_w.bar(x - 0.18, weights, 0.36, yerr=errors, capsize=4, color="tab:blue",
-             label=f"GIRL ω ({girl.get('feature_set', '?')} features), 5–95 % interval")  # fmt: skip
+             label=f"GIRL ω ({feature_set_label(girl)} features), 5–95 % interval")  # fmt: skip
     if girl.get("paper_weights"):
         ax_w.bar(x + 0.18, girl["paper_weights"], 0.36, color="tab:gray", alpha=0.6,
                  label="the paper's ω (paper features)")  # fmt: skip

@@ -36,8 +36,8 @@ def test_short_run_writes_log_checkpoint_and_policy(expert, tmp_path, distinct_s
     config = short(distinct_starts=distinct_starts)
     policy, log = train_reinforce(config, PAPER_REWARD, expert, tmp_path / "a", progress=False)
     assert len(log) == 4
-    assert {"mean_return", "gradient_norm", "success_rate", "return_stop", "return_speed",
-            "return_comfort"} <= set(log.columns)  # fmt: skip
+    returns = {f"return_{term}" for term in PAPER_REWARD.terms}  # stop, paper_speed, paper_comfort
+    assert {"mean_return", "gradient_norm", "success_rate", *returns} <= set(log.columns)
     for name in ("config.json", "reinforce_log.csv", "reinforce_state.npz", "reinforce_policy.npz"):
         assert (tmp_path / "a" / name).exists(), name
     assert not np.array_equal(policy.theta, expert.theta)

@@ -93,7 +93,9 @@ def evaluated(run, batch, tmp_path_factory):
 
 def test_metrics_have_the_expected_columns(evaluated):
     metrics = load_metrics(evaluated["two"] / "metrics.csv")
-    assert tuple(metrics.columns) == METRIC_COLUMNS
+    returns = ("return_stop", "return_speed", "return_comfort")  # the run's terms, after `return`
+    at = METRIC_COLUMNS.index("return") + 1
+    assert tuple(metrics.columns) == (*METRIC_COLUMNS[:at], *returns, *METRIC_COLUMNS[at:])
     assert list(metrics["policy"]) == ["sumo", "sumo", "expert", "expert"]
     assert list(metrics["case_id"]) == ["unseen-a150-v50", "road-60"] * 2  # grids, then cases
     assert (metrics["error"] == "").all()
