@@ -21,7 +21,6 @@ from sumo_net import RolloutPool
 from tests.helpers import make_set
 from tests.irl.lqr import GAMMA, N_EPISODES, TRUE_WEIGHTS, simulate_lqr
 
-
 SMOOTH = FEATURE_SETS["smooth"]
 
 
