@@ -231,3 +231,40 @@ def test_girl_settings_check_the_rules():
         GirlSettings(rules={"stop": -1.0})
     with pytest.raises(InputError, match="every term"):
         GirlSettings(features=["stop", "speed"], rules={"stop": 1.0, "speed": 1.0})
+
+
+def test_the_commands_refuse_an_unknown_term_in_one_line(tmp_path, capsys):
+    from apprentice.cli.main import main
+
+    out = tmp_path / "terms.png"
+    assert main(["irl", "features", "--plot", str(out), "--feature-set", "stop,shiny"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'shiny'" in err[0] and not out.exists()
+    demos = tmp_path / "demos.csv"
+    args = ["irl", "fit", "--demos", str(demos), "--out", str(tmp_path / "girl.json")]
+    assert main([*args, "--features", "stop,speed", "--rules", "stop=x"]) == 2
+    assert "term=weight" in capsys.readouterr().err
+    assert main(["irl", "features", "--plot", str(out), "--feature-set", "stop,anticipation"]) == 0
+    assert out.stat().st_size > 10_000
+
+
+def test_a_split_girl_json_round_trips_into_the_reward(tmp_path):
+    """girl.json of a split (on LQR arrays named as terms): weights by term, the terms, the rules, the
+    objective and the split's residual; `Reward.from_girl` reads back the same reward."""
+    from irl.girl_inputs import GirlInputs
+    from irl.reward_fit import fit_girl, format_girl, girl_summary
+
+    scores, features, _ = simulate_lqr(TRUE_WEIGHTS[3], 300, seed=2)
+    settings = GirlSettings(features=["stop", "comfort", "overspeed"], rules={"stop": 0.2})
+    inputs = GirlInputs(scores, features, np.ones(scores.shape[:2]))
+    result = fit_girl(inputs, LQR_GAMMA, 0, 0, settings.rule_columns())
+    summary = girl_summary(result, inputs, settings, 0.1)
+    assert summary["terms"] == ["stop", "comfort", "overspeed"] and summary["rules"] == {"stop": 0.2}
+    assert summary["objective"].startswith("split") and summary["paper_weights"] is None
+    assert summary["scale_free_residual"] == result.scale_free_residual
+    assert "‖J_r w_r + J_s ω_s‖" in format_girl(summary)
+    path = tmp_path / "girl.json"
+    path.write_text(json.dumps(summary))
+    reward = Reward.from_girl(path)
+    assert reward.terms == ("stop", "comfort", "overspeed")
+    np.testing.assert_array_equal(reward.weights, result.weights)
