@@ -12,6 +12,9 @@ the medians of time to stop, peak braking and cruise/limit (`sumo_net.metrics`).
 
     python bench/reward_terms.py [--roads 4] [--workers 2] [--only NAME ...]
 
+With `--only`, the named candidates' rows replace theirs in bench/reward_terms.json (the others are
+kept) and the table is rewritten with every row; the commands that made it are listed.
+
 Writes bench/reward_terms.md and bench/reward_terms.json (the table, the command, date and commit).
 """
 
@@ -57,6 +60,12 @@ CANDIDATES: dict[str, dict] = {
         "features": RULED, "source": "rollouts", "expert": "mlp", "rules": RULES},
     "smooth + overspeed + anticipation, split (rules), demos, linear": {
         "features": RULED, "source": "demos", "rules": RULES},
+    "smooth with hard_braking + rules, split (rules), demos, mlp": {
+        "features": ("stop", "speed", "hard_braking", "overspeed", "anticipation"),
+        "source": "demos", "expert": "mlp", "rules": RULES},
+    "progress + hard_braking + rules, split (rules), demos, mlp": {
+        "features": ("stop", "progress", "hard_braking", "overspeed", "anticipation"),
+        "source": "demos", "expert": "mlp", "rules": RULES},
     "progress + comfort + stop_demand + rules, split (rules), demos, mlp": {
         "features": ("stop", "progress", "comfort", "stop_demand", "overspeed", "anticipation"),
         "source": "demos", "expert": "mlp", "rules": RULES},
@@ -161,20 +170,20 @@ def gaps(row: dict, sumo: dict) -> dict:
     }
 
 
-def write_report(rows: list[dict], sumo: dict, cases: list, args: argparse.Namespace) -> None:
+def write_report(rows: list[dict], sumo: dict, cases: list, commands: list[str], roads: int) -> None:
     from apprentice.report.blocks import markdown_table
 
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=ROOT).stdout.strip()  # fmt: skip
+    order = list(CANDIDATES)
+    rows = sorted(rows, key=lambda r: order.index(r["candidate"]) if r["candidate"] in order else 99)
     table = pd.DataFrame([{**r, **gaps(r, sumo)} for r in rows]).drop(columns=["weights"])
     weights = pd.DataFrame([{"candidate": r["candidate"], **r["weights"]} for r in rows])
-    command = f"python bench/reward_terms.py --roads {args.roads} --workers {args.workers}"
+    ran = "; ".join(commands)
     lines = [
         "# Reward terms on roads: the optimum of GIRL's ω on unseen roads",
         "",
-        f"`{command}` ({time.strftime('%Y-%m-%d')}, commit {commit}; 2 shared cores). GIRL on 150 SUMO "
+        f"{ran} ({time.strftime('%Y-%m-%d')}; 2 cores shared with other work). GIRL on 150 SUMO "
         f"demonstrations of the 12 training roads of configs/family.toml, then the exact optimum "
-        f"(`agent.planner.plan`, γ 0.995) of the recovered ω on {args.roads} roads of "
+        f"(`agent.planner.plan`, γ 0.995) of the recovered ω on {roads} roads of "
         f"configs/families/unseen.toml (seed 2): {len(cases)} cases from 30–90 km/h, each start at most "
         f"1.3 × the road's first limit. Gaps are to SUMO's `normal` driver on the same cases: time to "
         f"stop and peak braking relative (targets ±10 %, ±25 %), cruise/limit absolute (±0.03). "
@@ -192,8 +201,17 @@ def write_report(rows: list[dict], sumo: dict, cases: list, args: argparse.Names
     ]
     (HERE / "reward_terms.md").write_text("\n".join(lines))
     (HERE / "reward_terms.json").write_text(
-        json.dumps({"command": command, "commit": commit, "sumo": sumo, "rows": rows}, indent=1)
+        json.dumps({"commands": commands, "sumo": sumo, "rows": rows}, indent=1)
     )
+
+
+def previous_rows(only: list[str] | None) -> tuple[list[dict], list[str]]:
+    """With `--only`: the rows and commands of bench/reward_terms.json, less the candidates rerun."""
+    path = HERE / "reward_terms.json"
+    if not only or not path.is_file():
+        return [], []
+    saved = json.loads(path.read_text())
+    return [r for r in saved["rows"] if r["candidate"] not in only], saved["commands"]
 
 
 def main() -> None:
@@ -210,14 +228,20 @@ def main() -> None:
     cases = unseen_cases(args.roads, args.workers)
     sumo = drive_metrics(sumo_trajectories(cases))
     print("sumo", sumo, flush=True)
-    rows = []
+    rows, commands = previous_rows(args.only)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=ROOT).stdout.strip()  # fmt: skip
+    command = f"python bench/reward_terms.py --roads {args.roads} --workers {args.workers}"
+    if args.only:
+        command += " --only " + " ".join(f"'{name}'" for name in args.only)
+    commands.append(f"`{command}` (commit {commit})")
     with RolloutPool(args.workers) as pool:
         for name, spec in CANDIDATES.items():
             if args.only and name not in args.only:
                 continue
             rows.append(candidate_row(name, spec, data, cases, pool))
             print({**rows[-1], **gaps(rows[-1], sumo)}, flush=True)
-            write_report(rows, sumo, cases, args)
+            write_report(rows, sumo, cases, commands, args.roads)
 
 
 if __name__ == "__main__":

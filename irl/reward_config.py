@@ -43,9 +43,10 @@ class RewardConfig:
     optimum of GIRL's ω under p = 4 holds a start above the limit (16 % over from 70 km/h), under p = 8
     it settles to the limit in 3 s like the demonstrator (`bench/reward_optimum.md`)."""
     comfortable_decel: float = 2.5
-    """b_c (m/s²), the deceleration the `anticipation` and `stop_demand` terms count as comfortable:
-    2.5 m/s², the `decel` SUMO's normal driver plans its braking with (`sumo_net/build.py`), so a
-    driver who brakes as the demonstrator does never touches their hinges."""
+    """b_c (m/s²), the deceleration the `anticipation`, `stop_demand` and `hard_braking` terms count as
+    comfortable: 2.5 m/s², the `decel` SUMO's normal driver plans its braking with (`sumo_net/build.py`,
+    the middle of its 2.1–2.9 draw), so a driver who brakes as the demonstrator does hardly touches
+    their hinges. It is the demonstrator's own parameter: for a human it would have to be measured."""
 
     def __post_init__(self) -> None:
         for f in fields(self):

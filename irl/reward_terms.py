@@ -25,6 +25,7 @@ The terms:
   v²/(2 (d_stop − d*)) beyond b_c, written as the equivalent speed excess so that it stays bounded
   at the line (the demand itself grows without bound as d_stop → d*).
 - `progress`: min(1, v/v_lim): speed is wanted up to the limit, without the power term's penalty.
+- `hard_braking`: −((−a − b_c)₊ / g)²: only braking harder than the comfortable b_c costs.
 
 Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
 (the env's state has only the last applied a), so it could not be a function of s.
@@ -148,6 +149,12 @@ def stop_demand(s: State, c: RewardConfig) -> Value:
     return _excess(s.v, v_stop, s.v_lim)
 
 
+def hard_braking(s: State, c: RewardConfig) -> Value:
+    """−((−a − b_c)₊ / g)²: braking beyond the comfortable deceleration b_c, in g, squared."""
+    beyond = _ops(s.a).maximum(0.0, -s.a - c.comfortable_decel) / c.g
+    return -(beyond * beyond)
+
+
 def progress(s: State, c: RewardConfig) -> Value:
     """min(1, v/v_lim): speed wanted up to the limit (≥ 0, the only term that rewards)."""
     return _ops(s.v, s.v_lim).minimum(1.0, s.v / s.v_lim)
@@ -166,6 +173,7 @@ TERMS: dict[str, Term] = {
         Term("anticipation", "1", anticipation, ("v", "v_lim", "v_lim_next", "d_lim_next")),
         Term("stop_demand", "1", stop_demand, ("v", "d_stop", "v_lim")),
         Term("progress", "1", progress, ("v", "v_lim")),
+        Term("hard_braking", "1", hard_braking, ("a",)),
     )
 }
 """Every reward term, by name."""
