@@ -7,8 +7,8 @@ one place), and `WeightedReward` (DDPG, Stable-Baselines3) turns them into r = �
 of step k are those of s_k, the state the action was taken in. On the terminal step the tail
 γ ϕ(s_T) + γ²/(1 − γ) ϕ_abs is added (and reported alone as `info["tail"]`), so algorithms that zero
 the value at `terminated` still see it; a truncated step gets none. Per step the maths is plain
-Python floats (`features_of_state`), never numpy on 1-element arrays. Features go by term name
-(`irl.reward_terms`), for any number of terms.
+Python floats (each term's function of `irl.reward_terms` on a `State` of floats), never numpy on
+1-element arrays. Features go by term name, for any number of terms.
 """
 
 from __future__ import annotations
@@ -27,11 +27,10 @@ from irl.reward_features import (
     RewardConfig,
     check_feature_set,
     episode_features,
-    features_of_state,
     tail_features,
     terms_of,
 )
-from irl.reward_terms import COLUMNS
+from irl.reward_terms import COLUMNS, TERMS, State
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
 
@@ -123,6 +122,7 @@ class RewardFeatures(gym.Wrapper):
             raise ValueError(f"gamma must be in (0, 1), got {gamma}")
         self.feature_set = check_feature_set(feature_set)
         self.terms = terms_of(self.feature_set)
+        self._functions = tuple(TERMS[name].value for name in self.terms)  # checked once, not per step
         self.config = config
         self.gamma = float(gamma)
         self._state: tuple[float, ...] | None = None
@@ -136,8 +136,8 @@ class RewardFeatures(gym.Wrapper):
         if self._state is None:
             raise RuntimeError("step() before reset()")
         obs, reward, terminated, truncated, info = self.env.step(action)
-        v, a, d_stop, v_lim, v_lim_next, d_lim_next = self._state
-        values = features_of_state(self.terms, v, a, d_stop, v_lim, self.config, v_lim_next, d_lim_next)
+        state = State(*self._state)
+        values = tuple(function(state, self.config) for function in self._functions)
         if terminated:
             tail = tail_features(
                 self.terms, info["outcome"], info["state"], self.gamma, self.config
