@@ -63,9 +63,12 @@ CANDIDATES: dict[str, dict] = {
     "smooth with hard_braking + rules, split (rules), demos, mlp": {
         "features": ("stop", "speed", "hard_braking", "overspeed", "anticipation"),
         "source": "demos", "expert": "mlp", "rules": RULES},
-    "progress + hard_braking + rules, split (rules), demos, mlp": {
-        "features": ("stop", "progress", "hard_braking", "overspeed", "anticipation"),
-        "source": "demos", "expert": "mlp", "rules": RULES},
+    "stop + comfort + overspeed + anticipation, simplex, demos, mlp": {
+        "features": ("stop", "comfort", "overspeed", "anticipation"), "source": "demos",
+        "expert": "mlp"},
+    "stop + hard_braking + overspeed + anticipation, simplex, demos, mlp": {
+        "features": ("stop", "hard_braking", "overspeed", "anticipation"), "source": "demos",
+        "expert": "mlp"},
     "progress + comfort + stop_demand + rules, split (rules), demos, mlp": {
         "features": ("stop", "progress", "comfort", "stop_demand", "overspeed", "anticipation"),
         "source": "demos", "expert": "mlp", "rules": RULES},
