@@ -74,6 +74,8 @@ CANDIDATES: dict[str, dict] = {
         "source": "demos", "expert": "mlp", "rules": RULES},
 }  # fmt: skip
 """name → GirlSettings fields (features, source, rules) and the expert class (default linear)."""
+VERDICT_PARTS = ("stopped_in_window", "speed_ok", "comfort_ok")
+"""The parts of `sumo_net.success` whose share is reported beside it."""
 
 
 def training_data(work: Path, workers: int) -> tuple:
@@ -112,12 +114,15 @@ def unseen_cases(n_roads: int, workers: int) -> list:
 
 
 def drive_metrics(trajectories: list) -> dict:
-    """Success and sign runs over the cases, and the medians of the style metrics."""
+    """Success (and the share of each of its parts that holds) and sign runs over the cases, and the
+    medians of the style metrics."""
     from sumo_net.metrics import cruise_ratio, peak_braking, time_to_stop
     from sumo_net.trajectory import success
 
+    verdicts = [success(t) for t in trajectories]
     return {
-        "success": float(np.mean([success(t).success for t in trajectories])),
+        "success": float(np.mean([v.success for v in verdicts])),
+        **{part: float(np.mean([getattr(v, part) for v in verdicts])) for part in VERDICT_PARTS},
         "sign_runs": int(sum(t.outcome == "ran_stop" for t in trajectories)),
         "time_to_stop_s": float(np.nanmedian([time_to_stop(t) for t in trajectories])),
         "peak_braking_ms2": float(np.median([peak_braking(t) for t in trajectories])),
