@@ -63,6 +63,10 @@ CANDIDATES: dict[str, dict] = {
     "smooth with hard_braking + rules, split (rules), demos, mlp": {
         "features": ("stop", "speed", "hard_braking", "overspeed", "anticipation"),
         "source": "demos", "expert": "mlp", "rules": RULES},
+    "smooth with hard_braking + rules, split (anticipation 1000), demos, mlp": {
+        "features": ("stop", "speed", "hard_braking", "overspeed", "anticipation"),
+        "source": "demos", "expert": "mlp",
+        "rules": {"stop": 1.0, "overspeed": 100.0, "anticipation": 1000.0}},
     "stop + comfort + overspeed + anticipation, simplex, demos, mlp": {
         "features": ("stop", "comfort", "overspeed", "anticipation"), "source": "demos",
         "expert": "mlp"},
