@@ -177,28 +177,30 @@ def policy_files(run: Run) -> dict[str, Path]:
 
 
 def stage_summary(run: Run) -> None:
-    """Each policy from each `[summary]` speed on each of the run's roads (start i on road r has seed
-    r·len(speeds) + i); a `road` column (index into the run's roads) when there are several."""
+    """Each policy from each `[summary]` speed on each of the run's roads, made fair on it
+    (`sumo_net.trajectory.fair_start`); start i on road r has seed r·len(speeds) + i; a `road` column
+    (index into the run's roads) when there are several."""
     from agent.policies import load_policy
     from sumo_net.pools import make_pool
+    from sumo_net.ranges import KMH, kmh
     from sumo_net.rollout import Case
-    from sumo_net.trajectory import success
+    from sumo_net.scenario import Scenario
+    from sumo_net.trajectory import fair_start_on, success
 
     speeds = [float(s) for s in run.config["summary"]["speeds_kmh"]]
-    starts = [(r, kmh) for r in range(len(run.scenarios)) for kmh in speeds]
+    roads = [Scenario.load(folder) for folder in run.scenarios]
+    starts = [(r, fair_start_on(s * KMH, roads[r])) for r in range(len(roads)) for s in speeds]
     records = []
     with make_pool(run.workers) as pool:
         for name, path in policy_files(run).items():
-            cases = [
-                Case(kmh / 3.6, seed=i, scenario=run.scenarios[r]) for i, (r, kmh) in enumerate(starts)
-            ]
-            for (road, kmh), trajectory in zip(starts, pool.run(load_policy(path), cases), strict=True):
+            cases = [Case(v0, seed=i, scenario=run.scenarios[r]) for i, (r, v0) in enumerate(starts)]
+            for (road, v0), trajectory in zip(starts, pool.run(load_policy(path), cases), strict=True):
                 verdict = success(trajectory)
                 records.append(
                     {
                         "policy": name,
                         **({"road": road} if len(run.scenarios) > 1 else {}),
-                        "start_kmh": kmh,
+                        "start_kmh": kmh(v0),
                         "outcome": trajectory.outcome,
                         "stop_m": trajectory.d_final,
                         "success": verdict.success,

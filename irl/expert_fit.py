@@ -38,8 +38,10 @@ from irl.policy_features import DEFAULT_CONFIG, PolicyFeatureConfig, features_fr
 from irl.policy_io import LINEAR, ExpertClass, GaussianPolicy
 from sumo_net.errors import InputError
 from sumo_net.pools import make_pool
+from sumo_net.ranges import KMH, kmh
 from sumo_net.rollout import Case, RolloutPool
-from sumo_net.trajectory import success
+from sumo_net.scenario import Scenario
+from sumo_net.trajectory import fair_start_on, success
 
 CHECK_SPEEDS_KMH = (30.0, 45.0, 60.0, 70.0)
 """Initial speeds (km/h) of the stop check."""
@@ -319,12 +321,16 @@ def stop_check(
     """Roll the deterministic θᵀφ(s) out from each speed on each road (`scenario`: one folder, None
     for the shipped road, or several): per start, its road (index), outcome, stop distance, success.
 
-    Start i on road r has seed r·len(speeds) + i: one road's starts have the seeds they always had."""
+    Start i on road r has seed r·len(speeds) + i: one road's starts have the seeds they always had.
+    Each start is made fair on its road (`sumo_net.trajectory.fair_start`: one SUMO's driver passes)."""
+    from sumo_net.env import DEFAULT_SCENARIO
+
     roads = [scenario] if scenario is None or isinstance(scenario, str) else list(scenario)
+    loaded = [Scenario.load(DEFAULT_SCENARIO if road is None else road) for road in roads]
     cases = [
-        Case(initial_speed=kmh / 3.6, seed=r * len(speeds_kmh) + i, scenario=road)
+        Case(fair_start_on(start * KMH, loaded[r]), seed=r * len(speeds_kmh) + i, scenario=road)
         for r, road in enumerate(roads)
-        for i, kmh in enumerate(speeds_kmh)
+        for i, start in enumerate(speeds_kmh)
     ]
     trajectories = pool.run(policy.greedy(), cases)
     records = []
@@ -333,7 +339,7 @@ def stop_check(
         records.append(
             {
                 "road": number // len(speeds_kmh),
-                "start_kmh": speeds_kmh[number % len(speeds_kmh)],
+                "start_kmh": kmh(cases[number].initial_speed),
                 "outcome": trajectory.outcome,
                 "stop_m": trajectory.d_final,
                 "success": verdict.success,

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from sumo_net import metrics
 from sumo_net.dynamics import G
 from sumo_net.env import STATE_FIELDS
+
+if TYPE_CHECKING:
+    from sumo_net.scenario import Scenario
 
 STOP_WINDOW = (0.0, 5.0)
 """A successful stop ends at rest with d_stop (m) in this closed interval."""
@@ -20,6 +25,35 @@ OVERSPEED_TOLERANCE = 0.02
 
 COMFORT_LIMIT = 0.55 * G
 """|a| (m/s²) allowed throughout: a margin over the 0.5 g kink of the paper's comfort feature ϕ3."""
+
+START_REACH = 1.3
+"""A fair case starts at most this multiple of the limit where it starts (`fair_start`): SUMO's IDM
+brakes at a(1 − (v/v₀)⁴), past 0.55 g from about 1.4 × its desired speed, so from further above the
+limit the demonstrator itself fails the comfort test (docs/design.md, the success rule)."""
+
+REACH_DECELERATION = 2.5
+"""m/s²: the braking a fair start leaves enough road for before each lower limit ahead (`fair_start`):
+the demonstrator's, SUMO's `decel` of the shipped `normal` style (the default road's road.rou.xml)."""
+
+
+def fair_start(initial_speed: float, limits: Sequence[tuple[float, float]]) -> float:
+    """The start (m/s) a case is driven from, so that the demonstrator can pass it: `initial_speed`
+    (m/s) capped at `START_REACH` × the limit at the departure, and at √(v_k² + 2 b x_k) for every
+    limit v_k (m/s) that begins x_k m after the departure (b = `REACH_DECELERATION`): from there a car
+    braking at b reaches v_k by x_k (v² = v_k² + 2 b x, constant deceleration).
+
+    `limits`: (position m from the departure, limit m/s) of each stretch, the first at 0. Every place
+    that draws cases to judge with `success` calls this (the evaluation's batches, the expert's stop
+    check, the benches)."""
+    cap = START_REACH * limits[0][1]
+    for position, limit in limits[1:]:
+        cap = min(cap, math.sqrt(limit**2 + 2.0 * REACH_DECELERATION * position))
+    return min(float(initial_speed), cap)
+
+
+def fair_start_on(initial_speed: float, scenario: Scenario) -> float:
+    """`fair_start` on a loaded scenario's limits along its route (the ego departs at 0 m)."""
+    return fair_start(initial_speed, [(segment.start, segment.speed) for segment in scenario.limits])
 
 
 @dataclass

@@ -54,6 +54,7 @@ def run_evaluation(
 
 def _run_evaluation(run, batch, backend, names, out: Path | None, workers: int | None, flags):
     """`run_evaluation`'s work, holding the run's lock (its policies and roads are read under it)."""
+    from apprentice.evaluation.headline import headline_text
     from apprentice.evaluation.resolve import resolve_policies
     from apprentice.evaluation.runner import EVALUATION_DIR, evaluate
 
@@ -76,6 +77,8 @@ def _run_evaluation(run, batch, backend, names, out: Path | None, workers: int |
     columns = ["policy", "family", "cases", "errors", "success_rate", "stop_distance_mean_m"]
     columns += ["peak_abs_a_max_ms2", "peak_overspeed_max", "return_mean"]
     print(evaluation.summary[columns].to_string(index=False, float_format=lambda x: f"{x:.3f}"))
+    print("headline: success per family; Δ = median − SUMO driver's median on the same cases")
+    print(headline_text(evaluation.headline))
     errors = evaluation.metrics[evaluation.metrics["error"] != ""]
     for row in errors.itertuples():
         print(f"error: {row.policy} on {row.case_id}: {row.error}", file=sys.stderr)
@@ -162,7 +165,7 @@ def add_commands(commands) -> None:
     evaluate.add_argument("--run", dest="run_dir", type=Path, required=True, help="run folder")
     evaluate.add_argument(
         "--policies",
-        help="comma-separated: sumo, expert, reinforce, ddpg or .npz/.pt files "
+        help="comma-separated: sumo, expert, reinforce, ddpg, optimum or .npz/.pt files "
         "(default: sumo and every policy the run holds)",
     )
     evaluate.add_argument("--batch", type=Path, help=batch_help)
@@ -190,7 +193,9 @@ def add_commands(commands) -> None:
 
     replay_ = commands.add_parser("replay", help="one case again: SUMO FCD trajectory and a plot")
     replay_.add_argument("--run", dest="run_dir", type=Path, required=True, help="run folder")
-    replay_.add_argument("--policy", required=True, help="sumo, expert, reinforce, ddpg or a file")
+    replay_.add_argument(
+        "--policy", required=True, help="sumo, expert, reinforce, ddpg, optimum or a file"
+    )
     replay_.add_argument("--case", required=True, help="case id in the batch, e.g. seen-a400-v60")
     replay_.add_argument("--batch", type=Path, help=batch_help)
     replay_.add_argument("--out", type=Path, help="output folder (default RUN/replay)")

@@ -1,8 +1,10 @@
 """Batch files: the cases of an evaluation, as grids or one by one (`load_batch`).
 
-A case is a scenario (a folder, or a road built from parameters: approach length, limits, stop type)
-and an initial speed, with its own seed (from the batch seed and the case id, so the numbers do not
-depend on the case's place or on the number of workers).
+A case is a scenario (a folder, a road built from parameters: approach length, limits, stop type, or a
+road drawn from a road family with its own car) and an initial speed, with its own seed (from the batch
+seed and the case id, so the numbers do not depend on the case's place or on the number of workers).
+Every start is fair (`sumo_net.trajectory.fair_start`): one the demonstrator can pass from, a faster
+one is lowered to it, and a grid's starts that meet there are one case.
 """
 
 from __future__ import annotations
@@ -11,15 +13,27 @@ import math
 import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from apprentice.pipeline import CONFIGS
+from sumo_net.build import RoadLayout
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
 from sumo_net.files import SAFE_NAME_RULE, is_safe_name
-from sumo_net.ranges import BATCH_CASES, KMH, LENGTH_M, LIMIT_KMH, SEED, START_SPEED_KMH, Range
+from sumo_net.ranges import (
+    BATCH_CASES,
+    KMH,
+    LENGTH_M,
+    LIMIT_KMH,
+    ROADS,
+    SEED,
+    START_SPEED_KMH,
+    Range,
+)
+from sumo_net.scenario import Scenario
+from sumo_net.trajectory import fair_start, fair_start_on
 
 DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
 
@@ -53,10 +67,14 @@ class EvalCase:
     road: RoadSpec | None = None
     scenario: str | None = None
     """The scenario folder: given in the batch, or the cache folder once `prepare_scenarios` built it."""
+    layout: RoadLayout | None = None
+    """A road family's road, with its own car (a `road_family` grid), built by `prepare_scenarios`."""
 
     @property
     def approach(self) -> float:
         """Nominal distance (m) from the start to the stop line (NaN for a scenario folder)."""
+        if self.layout is not None:
+            return self.layout.approach
         return self.road.approach if self.road is not None else math.nan
 
 
@@ -68,6 +86,8 @@ class Batch:
     name: str
     seed: int
     cases: tuple[EvalCase, ...]
+    run_grids: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    """(family, starts m/s) of each `run_roads` grid: the run's own roads, added by `on_run_roads`."""
 
     def case(self, case_id: str) -> EvalCase:
         """The case `case_id`; InputError listing some known ids if there is none."""
@@ -82,7 +102,8 @@ class Batch:
 
 _TOP_KEYS = ("name", "description", "seed", "grid", "case")
 _ROAD_KEYS = ("approach_m", "after_m", "limits", "stop_type")
-_GRID_KEYS = ("family", "speeds_kmh", "scenario", *_ROAD_KEYS)
+_FAMILY_KEYS = ("road_family", "roads", "road_seed")
+_GRID_KEYS = ("family", "speeds_kmh", "scenario", "run_roads", *_FAMILY_KEYS, *_ROAD_KEYS)
 _CASE_KEYS = ("id", "family", "speed_kmh", "scenario", *_ROAD_KEYS)
 
 
@@ -101,6 +122,16 @@ def load_batch(path: str | Path) -> Batch:
     limits = [[0, 60]]        # [position m from the start, limit km/h], optional (default 60 km/h)
     stop_type = "priority_stop"   # or "allway_stop", optional
     after_m = 100             # road after the stop line (m), optional
+    [[grid]]                  # speeds × roads of a road family, each with its own car
+    family = "unseen"
+    speeds_kmh = [30, 60, 90]
+    road_family = "../families/unseen.toml"   # relative to this file
+    roads = 12                # how many roads, drawn with road_seed (`sumo_net.family`)
+    road_seed = 1
+    [[grid]]                  # speeds × the run's own roads (`on_run_roads`)
+    family = "seen"
+    speeds_kmh = [30, 60, 90]
+    run_roads = true
     [[case]]                  # one case: a built road or a scenario folder (relative to this file)
     id = "my-road-50"         # optional
     speed_kmh = 50
@@ -126,13 +157,26 @@ def load_batch(path: str | Path) -> Batch:
         if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
             raise InputError(f"{path}: {key} must be tables: write [[{key}]]")
     cases: list[EvalCase] = []
+    run_grids = []
     for number, grid in enumerate(grids, start=1):
-        cases += _grid_cases(path, f"[[grid]] #{number}", grid, seed, len(cases))
+        where = f"[[grid]] #{number}"
+        _check_keys(path, where, grid, _GRID_KEYS)
+        if "run_roads" in grid:
+            run_grids.append(_run_grid(path, where, grid))
+        else:
+            cases += _grid_cases(path, where, grid, seed, len(cases))
     for number, table in enumerate(singles, start=1):
         cases.append(_single_case(path, f"[[case]] #{number}", table, seed, number))
-    if not cases:
+    if not cases and not run_grids:
         raise InputError(f"{path}: no cases (add [[grid]] or [[case]] tables)")
-    _value(path, "the batch file", "its cases", len(cases), BATCH_CASES)
+    if cases:
+        _value(path, "the batch file", "its cases", len(cases), BATCH_CASES)
+    _check_unique(path, cases)
+    return Batch(path, name, seed, tuple(cases), tuple(run_grids))
+
+
+def _check_unique(path: Path, cases: Sequence[EvalCase]) -> None:
+    """InputError naming the first case id that two entries share."""
     seen: set[str] = set()
     for case in cases:
         if case.case_id in seen:
@@ -140,7 +184,6 @@ def load_batch(path: str | Path) -> Batch:
                 f"{path}: duplicate case id {case.case_id!r} (give the entries other families)"
             )
         seen.add(case.case_id)
-    return Batch(path, name, seed, tuple(cases))
 
 
 def _check_keys(path: Path, where: str, table: Mapping[str, Any], known: Sequence[str]) -> None:
@@ -220,12 +263,8 @@ def _seed(batch_seed: int, case_id: str) -> int:
     return (batch_seed * 1_000_003 + zlib.crc32(case_id.encode())) % 2**31
 
 
-def _grid_cases(
-    path: Path, where: str, grid: Mapping[str, Any], seed: int, before: int
-) -> list[EvalCase]:
-    """The grid's cases (speeds × roads), the `before` cases of the grids above it counted against
-    `BATCH_CASES`."""
-    _check_keys(path, where, grid, _GRID_KEYS)
+def _grid_speeds(path: Path, where: str, grid: Mapping[str, Any]) -> tuple[str, list[float]]:
+    """A grid's family and its starts (m/s), checked."""
     for key in ("family", "speeds_kmh"):
         if key not in grid:
             raise InputError(f"{path}: {where}: missing {key}")
@@ -233,24 +272,85 @@ def _grid_cases(
     speeds = grid["speeds_kmh"]
     if not isinstance(speeds, list) or not speeds:
         raise InputError(f"{path}: {where}: speeds_kmh must be a non-empty list of km/h")
-    speeds = [_speed(path, where, "speeds_kmh", s) for s in speeds]
+    return family, [_speed(path, where, "speeds_kmh", s) for s in speeds]
+
+
+def _run_grid(path: Path, where: str, grid: Mapping[str, Any]) -> tuple[str, tuple[float, ...]]:
+    """A `run_roads = true` grid: its family and starts (m/s), for `on_run_roads`."""
+    if grid["run_roads"] is not True:
+        raise InputError(f"{path}: {where}: run_roads must be true, got {grid['run_roads']!r}")
+    given = sorted({"scenario", *_FAMILY_KEYS, *_ROAD_KEYS} & set(grid))
+    if given:
+        raise InputError(f"{path}: {where}: give run_roads or {', '.join(given)}, not both")
+    family, speeds = _grid_speeds(path, where, grid)
+    return family, tuple(speeds)
+
+
+GridRoad = tuple[str, RoadSpec | None, str | None, RoadLayout | None]
+"""A grid's road: its label in case ids, and the road spec, scenario folder or family road it is."""
+
+
+def _grid_roads(path: Path, where: str, grid: Mapping[str, Any]) -> list[GridRoad]:
+    """The roads of a grid: one scenario folder, approach lengths × its road keys, or a family's."""
     if "scenario" in grid:
         folder = _scenario_folder(path, where, grid)
-        roads: list[tuple[str, RoadSpec | None, str | None]] = [(Path(folder).name, None, folder)]
-    else:
-        approaches = grid.get("approach_m")
-        if not isinstance(approaches, list) or not approaches:
-            raise InputError(f"{path}: {where}: give approach_m (a list of m) or scenario (a folder)")
-        roads = []
-        for approach in approaches:
-            road = _road(path, where, grid, approach)
-            roads.append((f"a{road.approach:g}", road, None))
+        return [(Path(folder).name, None, folder, None)]
+    if "road_family" in grid:
+        return _family_roads(path, where, grid)
+    approaches = grid.get("approach_m")
+    if not isinstance(approaches, list) or not approaches:
+        raise InputError(
+            f"{path}: {where}: give approach_m (a list of m), scenario (a folder) or road_family"
+        )
+    roads = [_road(path, where, grid, approach) for approach in approaches]
+    return [(f"a{road.approach:g}", road, None, None) for road in roads]
+
+
+def _family_roads(path: Path, where: str, grid: Mapping[str, Any]) -> list[GridRoad]:
+    """`roads` roads of the family file `road_family` (relative to the batch file), drawn with
+    `road_seed` as `apprentice scenario sample` draws them; labelled `<family file stem><index>`."""
+    from sumo_net.family import FamilySpec
+
+    given = sorted(set(_ROAD_KEYS) & set(grid))
+    if given:
+        raise InputError(f"{path}: {where}: give road_family or {', '.join(given)}, not both")
+    value = grid["road_family"]
+    if not isinstance(value, str) or not value:
+        raise InputError(f"{path}: {where}: road_family must be a family file, got {value!r}")
+    n = _value(path, where, "roads", grid.get("roads", 12), ROADS)
+    road_seed = _value(path, where, "road_seed", grid.get("road_seed", 0), SEED)
+    spec = FamilySpec.load((path.parent / value).resolve())
+    stem = Path(value).stem
+    return [
+        (f"{stem}{number:02d}", None, None, road.layout)
+        for number, road in enumerate(spec.sample(n, road_seed))
+    ]
+
+
+def _fair_speeds(speeds: Sequence[float], road: GridRoad) -> list[float]:
+    """A road's starts (m/s), each made fair (`fair_start`) on its limits; starts that meet are one."""
+    _, spec, folder, layout = road
+    if folder is not None:
+        scenario = Scenario.load(folder)
+        return list(dict.fromkeys(fair_start_on(v0, scenario) for v0 in speeds))
+    limits = (layout or spec).limits
+    return list(dict.fromkeys(fair_start(v0, limits) for v0 in speeds))
+
+
+def _grid_cases(
+    path: Path, where: str, grid: Mapping[str, Any], seed: int, before: int
+) -> list[EvalCase]:
+    """The grid's cases (fair speeds × roads), the `before` cases of the grids above it counted
+    against `BATCH_CASES`."""
+    family, speeds = _grid_speeds(path, where, grid)
+    roads = _grid_roads(path, where, grid)
     _value(path, where, "the batch's cases", before + len(roads) * len(speeds), BATCH_CASES)
     cases = []
-    for label, road, folder in roads:
-        for v0 in speeds:
-            case_id = _case_id(path, where, f"{family}-{label}-v{v0 / KMH:g}")
-            cases.append(EvalCase(case_id, family, v0, _seed(seed, case_id), road, folder))
+    for road in roads:
+        label, spec, folder, layout = road
+        for v0 in _fair_speeds(speeds, road):
+            case_id = _case_id(path, where, f"{family}-{label}-v{v0 / KMH:.4g}")
+            cases.append(EvalCase(case_id, family, v0, _seed(seed, case_id), spec, folder, layout))
     return cases
 
 
@@ -271,30 +371,42 @@ def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, nu
     v0 = _speed(path, where, "speed_kmh", table["speed_kmh"])
     case_id = _case_id(path, where, table.get("id", f"{family}-case{number}"))
     if "scenario" in table:
-        return EvalCase(
-            case_id, family, v0, _seed(seed, case_id), None, _scenario_folder(path, where, table)
-        )
+        folder = _scenario_folder(path, where, table)
+        v0 = fair_start_on(v0, Scenario.load(folder))
+        return EvalCase(case_id, family, v0, _seed(seed, case_id), None, folder)
     if "approach_m" not in table:
         raise InputError(f"{path}: {where}: give approach_m (m) or scenario (a folder)")
     road = _road(path, where, table, table["approach_m"])
-    return EvalCase(case_id, family, v0, _seed(seed, case_id), road, None)
+    return EvalCase(case_id, family, fair_start(v0, road.limits), _seed(seed, case_id), road, None)
+
+
+def run_road_cases(
+    batch: Batch, roads: Sequence[str], family: str, speeds: Sequence[float]
+) -> list[EvalCase]:
+    """`family`'s cases on the run's roads (folders): ids `<family>-road<r>-v<km/h>` (r: the run's road
+    index), each start made fair on its road (`fair_start`), seeds from the batch seed and the id."""
+    cases = []
+    for number, folder in enumerate(roads):
+        scenario = Scenario.load(folder)
+        for v0 in dict.fromkeys(fair_start_on(v, scenario) for v in sorted(speeds)):
+            case_id = f"{family}-road{number}-v{v0 / KMH:.4g}"
+            cases.append(EvalCase(case_id, family, v0, _seed(batch.seed, case_id), None, str(folder)))
+    return cases
+
+
+def on_run_roads(batch: Batch, roads: Sequence[str]) -> Batch:
+    """The batch with its `run_roads` grids on the run's roads (folders), before its other cases."""
+    added = [case for family, speeds in batch.run_grids
+             for case in run_road_cases(batch, roads, family, speeds)]  # fmt: skip
+    _check_unique(batch.path, added + list(batch.cases))
+    return Batch(batch.path, batch.name, batch.seed, tuple(added) + batch.cases)
 
 
 def seen_on_roads(batch: Batch, roads: Sequence[str]) -> Batch:
     """The batch for a run trained on several roads: those roads are the `seen` family (each from the
     speeds of the batch's own seen cases, all its speeds when it has none), and the batch's seen cases,
-    on roads the run never drove, count as `unseen`. Case ids `seen-road<r>-v<km/h>` (r: the run's
-    road index), seeds from the batch seed and the id as for every case."""
+    on roads the run never drove, count as `unseen` (`run_road_cases`: ids `seen-road<r>-v<km/h>`)."""
     seen = [case for case in batch.cases if case.family == "seen"] or list(batch.cases)
-    speeds = sorted({case.initial_speed for case in seen})
-    added = []
-    for number, folder in enumerate(roads):
-        for v0 in speeds:
-            case_id = f"seen-road{number}-v{v0 / KMH:g}"
-            added.append(EvalCase(case_id, "seen", v0, _seed(batch.seed, case_id), None, str(folder)))
-    relabelled = [
-        EvalCase(c.case_id, "unseen" if c.family == "seen" else c.family, c.initial_speed, c.seed,
-                 c.road, c.scenario)
-        for c in batch.cases
-    ]  # fmt: skip
+    added = run_road_cases(batch, roads, "seen", {case.initial_speed for case in seen})
+    relabelled = [replace(c, family="unseen" if c.family == "seen" else c.family) for c in batch.cases]
     return Batch(batch.path, batch.name, batch.seed, tuple(added + relabelled))

@@ -2,7 +2,8 @@
 policies.
 
 Policies: `sumo` (SUMO's driver model in the demonstrator's style preset, without per-episode draws:
-the reference), `expert` (the MLE policy: behaviour cloning), `reinforce`, `ddpg`, or a policy file
+the reference), `expert` (the MLE policy: behaviour cloning), `reinforce`, `ddpg`, `optimum` (the exact
+optimum of the run's girl.json on each road, `apprentice.evaluation.optimum`), or a policy file
 (.npz/.pt); every one acts deterministically. Built roads are cached under
 `runs/<name>/scenarios/<hash of the layout>/` (`sumo_net.road_cache`) and built once.
 """
@@ -14,17 +15,27 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from apprentice.config import defaults, load_config
-from apprentice.evaluation.batch import Batch, EvalCase, RoadSpec, load_batch, seen_on_roads
+from apprentice.evaluation.batch import (
+    Batch,
+    EvalCase,
+    load_batch,
+    on_run_roads,
+    seen_on_roads,
+)
+from apprentice.evaluation.optimum import OPTIMUM_CACHE, OptimumSpec
 from apprentice.pipeline import Run, policy_files
 from irl.reward import Reward
+from sumo_net.build import RoadLayout
 from sumo_net.errors import InputError
 from sumo_net.road_cache import cached_roads
 from sumo_net.rollout import Policy
 from sumo_net.scenario import Scenario, ScenarioError
 
+GIRL = "girl.json"
+"""The run's recovered reward (`irl.reward.Reward.from_girl`)."""
 SCENARIO_CACHE = "scenarios"
 """Built scenarios inside a run: `<run>/scenarios/<layout key>/` (a `sumo_net.road_cache`)."""
-BUILTIN_POLICIES = ("sumo", "expert", "reinforce", "ddpg")
+BUILTIN_POLICIES = ("sumo", "expert", "reinforce", "ddpg", "optimum")
 
 
 def load_run(folder: str | Path) -> Run:
@@ -38,9 +49,12 @@ def load_run(folder: str | Path) -> Run:
 
 
 def run_batch(run: Run, path: str | Path) -> Batch:
-    """The batch file at `path` as the run sees it: on a run of several roads, those roads are the
-    seen family (`seen_on_roads`); a run on one road takes the batch as it is."""
+    """The batch file at `path` as the run sees it: a batch with `run_roads` grids gets the run's roads
+    there (`on_run_roads`); otherwise, on a run of several roads, those roads are the seen family
+    (`seen_on_roads`), and a run on one road takes the batch as it is."""
     batch = load_batch(path)
+    if batch.run_grids:
+        return on_run_roads(batch, [str(folder) for folder in run.scenarios])
     return seen_on_roads(batch, run.scenarios) if len(run.scenarios) > 1 else batch
 
 
@@ -51,19 +65,19 @@ def prepare_scenarios(run: Run, cases: Sequence[EvalCase]) -> tuple[list[EvalCas
     Returns the cases and, by case id, the error of a road that could not be built (such a case is
     recorded as failed; the others run).
     """
-    vehicle = Scenario.load(run.scenario).vehicle  # the training road's car drives every road
-    built: dict[RoadSpec, str] = {}
-    failed: dict[RoadSpec, str] = {}
+    vehicle = Scenario.load(run.scenario).vehicle  # the training road's car, but a family road's own
+    built: dict[RoadLayout, str] = {}
+    failed: dict[RoadLayout, str] = {}
     errors: dict[str, str] = {}
     prepared = []
     for case in cases:
-        road = case.road
+        road = case.layout or (case.road.layout(vehicle) if case.road is not None else None)
         if road is None:
             prepared.append(case)
             continue
         if road not in built and road not in failed:
             try:
-                (folder,) = cached_roads(run.path(SCENARIO_CACHE), [road.layout(vehicle)])
+                (folder,) = cached_roads(run.path(SCENARIO_CACHE), [road])
                 built[road] = str(folder)
             except (ScenarioError, OSError) as error:
                 failed[road] = f"{type(error).__name__}: {error}"
@@ -85,6 +99,8 @@ class PolicySpec:
     """`sumo`'s driver attributes (the style preset without draws); None for learned policies."""
     source: str = ""
     """Where it came from: a file, or the scenario's style preset."""
+    optimum: OptimumSpec | None = None
+    """`optimum`'s reward and discount: it is planned per road (`apprentice.evaluation.optimum`)."""
 
 
 def resolve_policies(run: Run, names: Sequence[str] | None) -> tuple[list[PolicySpec], list[str]]:
@@ -93,7 +109,7 @@ def resolve_policies(run: Run, names: Sequence[str] | None) -> tuple[list[Policy
     `names` None: `sumo` and every trained policy the run holds (the others are noted as absent). Given
     names must exist: an unknown name or a missing artifact is an InputError.
     """
-    files = policy_files(run)
+    files = policy_files(run) | ({"optimum": GIRL} if run.path(GIRL).is_file() else {})
     notes = []
     if names is None:
         names = [n for n in BUILTIN_POLICIES if n == "sumo" or n in files]
@@ -116,7 +132,8 @@ def resolve_policies(run: Run, names: Sequence[str] | None) -> tuple[list[Policy
 def _artifact(run: Run, name: str) -> Path:
     from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY
 
-    relative = {"expert": "expert_policy.npz", "reinforce": REINFORCE_POLICY, "ddpg": DDPG_POLICY}[name]
+    relative = {"expert": "expert_policy.npz", "reinforce": REINFORCE_POLICY, "ddpg": DDPG_POLICY,
+                "optimum": GIRL}[name]  # fmt: skip
     return run.path(relative)
 
 
@@ -134,6 +151,8 @@ def resolve_policy(run: Run, name: str) -> PolicySpec:
             raise InputError(
                 f"{run.folder}: policy {name!r} needs {path}, which is absent (train it first)"
             )
+        if name == "optimum":
+            return PolicySpec(name, name, optimum=optimum_spec(run), source=str(path))
         return PolicySpec(name, name, policy=load_policy(path), source=str(path))
     path = Path(name)
     if path.suffix in (".npz", ".pt"):
@@ -143,6 +162,15 @@ def resolve_policy(run: Run, name: str) -> PolicySpec:
     raise InputError(
         f"unknown policy {name!r} (choose from {', '.join(BUILTIN_POLICIES)}, or give a .npz/.pt file)"
     )
+
+
+def optimum_spec(run: Run) -> OptimumSpec:
+    """What the run's optimum is planned from: its girl.json, GIRL's γ, the run's plan cache."""
+    from irl.reward_fit import girl_gamma
+
+    Reward.from_girl(run.path(GIRL))  # a broken girl.json is refused before any episode
+    gamma = girl_gamma(run.path(GIRL))
+    return OptimumSpec(str(run.path(GIRL)), gamma, str(run.path(OPTIMUM_CACHE)))
 
 
 def style_preset(scenario: Scenario, style: str) -> dict[str, str]:
@@ -171,5 +199,5 @@ def reference_driver(scenario: Scenario, preset: Mapping[str, str]) -> dict[str,
 
 def run_reward(run: Run) -> Reward | None:
     """The recovered reward (girl.json), or None when the run has no GIRL result yet."""
-    path = run.path("girl.json")
+    path = run.path(GIRL)
     return Reward.from_girl(path) if path.is_file() else None

@@ -12,6 +12,7 @@ again (`apprentice.evaluation.rerun`). It writes, under the evaluation folder
 
     metrics.csv (+ metrics.parquet when pyarrow is importable)   one row per policy and case
     summary.csv                                                   per policy and family (seen / unseen)
+    headline.csv         success on seen / unseen, behaviour gaps to SUMO's driver (`headline`)
     style_cases.csv, style.csv   the demonstrations against each policy on the demonstrations' cases
     trajectories/<policy>.npz, trajectories/reference.npz        the states, for the figures
     evaluation.json      what ran, its inputs' fingerprint, its files' sha256; written last (complete)
@@ -31,6 +32,8 @@ import numpy as np
 import pandas as pd
 
 from apprentice.evaluation.batch import KMH, Batch, EvalCase
+from apprentice.evaluation.headline import headline_table
+from apprentice.evaluation.optimum import plan_roads, road_policy
 from apprentice.evaluation.rerun import (
     ItemKey,
     inputs_fingerprint,
@@ -58,7 +61,7 @@ from apprentice.evaluation.results import (
 from apprentice.pipeline import Run, run_lock
 from irl.reward import Reward
 from sumo_net.env import StopSignEnv
-from sumo_net.files import claim_folder, locked, write_json
+from sumo_net.files import claim_folder, locked, write_csv, write_json
 from sumo_net.pools import make_pool
 from sumo_net.rollout import Case, EnvByItem, RolloutPool, run_episode
 from sumo_net.scenario import Scenario, ScenarioError
@@ -119,6 +122,8 @@ def drive(env: StopSignEnv, item: WorkItem) -> Trajectory:
     if item.spec.preset is not None:
         driver = reference_driver(_scenario(case.scenario), item.spec.preset)
         return run_expert_episode(env, ExpertEpisode(episode_case(item), item.spec.source, driver))
+    if item.spec.optimum is not None:
+        return run_episode(env, episode_case(item), road_policy(item.spec.optimum, case.scenario))
     return run_episode(env, episode_case(item), item.spec.policy)
 
 
@@ -250,6 +255,8 @@ class Evaluation:
     metrics: pd.DataFrame
     summary: pd.DataFrame
     style: pd.DataFrame
+    headline: pd.DataFrame
+    """`apprentice.evaluation.headline.headline_table` of the metrics (headline.csv)."""
     wall_s: float
     episodes_s: float
     """Of `wall_s`, the episodes on the workers (the part that parallel workers divide)."""
@@ -375,6 +382,7 @@ def _evaluate(
         items = work_items(run, policies, cases, build_errors, style_cases, reward)
         keys = item_keys(items, len(policies) * len(cases))
         todo = [index for index, key in enumerate(keys) if key not in reusable]
+        plans_s = plan_optimum(pool, [items[i] for i in todo])
         episodes_start = time.perf_counter()
         ran = run_items(pool, [items[i] for i in todo])
         episodes_s = time.perf_counter() - episodes_start
@@ -386,10 +394,22 @@ def _evaluate(
     tables = write_results(out, names, results, len(policies) * len(cases), demos, rewritten)
     account = what_ran(run, batch, policies, reward, workers, len(cases), len(style_cases))
     account |= {"fingerprint": fingerprint, "outputs": output_hashes(out, result_files(out, names))}
-    account |= {"reused": len(items) - len(todo), "ran": len(todo)}
+    account |= {"reused": len(items) - len(todo), "ran": len(todo), "optimum_plans_s": plans_s}
     wall_s = time.perf_counter() - start
     write_json(out / "evaluation.json", account | {"wall_s": wall_s, "episodes_s": episodes_s})
     return Evaluation(*tables, wall_s, episodes_s, len(items) - len(todo), len(todo))
+
+
+def plan_optimum(pool: Any, items: Sequence[WorkItem]) -> float:
+    """Plan (`apprentice.evaluation.optimum.plan_roads`) every road that the items of the `optimum`
+    policy drive and that has no cached plan; returns the seconds it took."""
+    start = time.perf_counter()
+    specs = {item.spec.optimum for item in items if item.spec.optimum is not None}
+    for spec in specs:
+        folders = [str(item.case.scenario) for item in items
+                   if item.spec.optimum == spec and item.case.scenario and not item.error]  # fmt: skip
+        plan_roads(pool, spec, folders)
+    return time.perf_counter() - start
 
 
 def item_keys(items: Sequence[WorkItem], batch_items: int) -> list[ItemKey]:
@@ -406,7 +426,7 @@ def write_results(
     batch_items: int,
     demos: list[dict[str, Any]],
     rewritten: set[tuple[str, str]],
-) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """Write the tables and the trajectory files of `rewritten`'s (table, policy) pairs (those with an
     episode that ran: the others are kept as they are); returns metrics, summary and style.
 
@@ -418,18 +438,20 @@ def write_results(
     style_cases_table = metrics_table(demos + [r.record for r in style_results])
     summary, style = summarize(metrics), style_summary(style_cases_table)
     write_tables(out, metrics, summary, style_cases_table, style)
+    headline = headline_table(metrics)
+    write_csv(out / "headline.csv", headline)
     for name in policies:
         if ("metrics", name) in rewritten:
             chosen = [r for r in batch_results if r.record["policy"] == name]
             save_trajectories(out / "trajectories" / f"{name}.npz", chosen)
     if REFERENCE_KEY[:2] in rewritten:
         save_trajectories(out / "trajectories" / "reference.npz", results[-1:])
-    return metrics, summary, style
+    return metrics, summary, style, headline
 
 
 def result_files(out: Path, policies: Sequence[str]) -> list[str]:
     """The files an evaluation of `policies` writes under `out` (relative), evaluation.json aside."""
-    files = ["metrics.csv", "summary.csv", "style_cases.csv", "style.csv"]
+    files = ["metrics.csv", "summary.csv", "style_cases.csv", "style.csv", "headline.csv"]
     files += ["metrics.parquet"] if (out / "metrics.parquet").is_file() else []
     return files + [f"trajectories/{name}.npz" for name in [*policies, "reference"]]
 
