@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from apprentice.evaluation.headline import FAMILIES, headline_table
 from apprentice.evaluation.results import family_order, load_metrics, load_trajectories, stop_error
 from apprentice.evaluation.runner import DEMOS_NAME, REFERENCE_CASE
 from apprentice.pipeline import DDPG_POLICY, REINFORCE_POLICY, Run, run_lock
@@ -42,6 +43,7 @@ from apprentice.report.figures import BAND_PERCENTILES, BIN_WIDTH, girl_figure, 
 from sumo_net.errors import InputError
 from sumo_net.files import check_owned, locked, write_folder
 from sumo_net.metrics import STYLE_METRICS
+from sumo_net.trajectory import REACH_DECELERATION, START_REACH
 
 WORST_CASES = 3
 """Worst cases listed per policy."""
@@ -153,6 +155,26 @@ def _policy_caption(policy: str, metrics: pd.DataFrame, families: dict[str, list
     )
 
 
+def _headline_blocks(metrics: pd.DataFrame) -> list[Block]:
+    """The headline table (`apprentice.evaluation.headline`): success per family, behaviour gaps."""
+    table = headline_table(metrics)
+    columns = {"label": ("policy", TEXT), "cases": ("cases", TEXT)}
+    columns |= {f"success_{f}": (f"{f} success %", PERCENT) for f in FAMILIES}
+    columns |= {"ran_stop": ("ran stop", TEXT)}
+    for metric, label in STYLE_METRICS.items():
+        columns[f"{metric}_gap"] = (f"Δ {label}", number(3))
+        columns[f"{metric}_gap_rel"] = ("rel. %", number(1, 100.0))
+    return [
+        Table(formatted(table, columns)),
+        Paragraph(
+            "Δ: the policy's median minus SUMO's driver's (the demonstrator's) median on the same "
+            "cases (the time to stop on those both ended at rest); rel.: that over SUMO's median. "
+            "The optimum is `agent.planner.plan` on the run's girl.json for each road, driven in the "
+            "env: it tells a wrong reward from a weak learner."
+        ),
+    ]
+
+
 def _summary_blocks(evaluation: Path) -> list[Block]:
     summary = pd.read_csv(evaluation / "summary.csv", dtype={"policy": str, "family": str})
     gamma = json.loads((evaluation / "evaluation.json").read_text())["gamma"]
@@ -161,6 +183,9 @@ def _summary_blocks(evaluation: Path) -> list[Block]:
         Paragraph(
             "Success (`sumo_net.success`): at rest 0–5 m before the line; never more than 2 % over the "
             "limit once at or below it, and down to it within 5 s from a faster start; |a| ≤ 0.55 g. "
+            "Every start is fair (`sumo_net.trajectory.fair_start`): at most "
+            f"{START_REACH:g} × the first limit, and low enough to reach each lower limit ahead "
+            f"braking at {REACH_DECELERATION:g} m/s². "
             "`stop worst` is the stop farthest outside that window; returns are discounted "
             f"(γ {gamma}) under the recovered reward, absorbing tail included."
         )
@@ -371,6 +396,8 @@ def build_blocks(run: Run, evaluation: Path, figures: Path) -> list[Block]:
     metrics = info["metrics"]
     evaluated = [p["name"] for p in info["policies"]]
     blocks: list[Block] = _header(run, info, metrics)
+    blocks += [Heading("Headline: success and behaviour gaps to the demonstrator")]
+    blocks += _headline_blocks(metrics)
     blocks += [Heading("Summary: seen and unseen families"), *_summary_blocks(evaluation)]
     blocks += [
         Heading("Distance vs velocity and acceleration (Fig. 4/5)"),

@@ -1,0 +1,192 @@
+"""The test of a reward on roads (issue #24): the optimum of a run's girl.json and every learner, on the
+run's own roads (seen), on 12 roads of an unseen family and from starts of 30-90 km/h.
+
+For each run folder it evaluates every policy the run has, with the optimum and SUMO's driver, on the
+shipped family batch (configs/batches/family.toml: the run's roads as seen, configs/families/unseen.toml
+seed 1 as unseen, fair starts of 30-90 km/h) into `<run>/evaluation-family`, then reports per family:
+success, sign runs, each behaviour gap to SUMO's driver (`apprentice.evaluation.headline`), and DDPG's
+return against the optimum's under the recovered reward at GIRL's γ (the discount it was recovered and
+planned at) on the cases both ran, against issue #24's targets.
+
+    python bench/reward_roads.py runs/family runs/default [--workers 2]
+
+Writes bench/reward_roads.md and bench/reward_roads.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from apprentice.evaluation.headline import headline_table  # noqa: E402
+from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch  # noqa: E402
+from apprentice.evaluation.results import load_metrics, load_trajectories  # noqa: E402
+from apprentice.evaluation.runner import evaluate  # noqa: E402
+from irl.reward import Reward  # noqa: E402
+from irl.reward_fit import girl_gamma  # noqa: E402
+from sumo_net.env import STATE_FIELDS  # noqa: E402
+from sumo_net.trajectory import Trajectory  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+BATCH = ROOT / "configs/batches/family.toml"
+OUT = "evaluation-family"
+TARGETS = {
+    "optimum unseen success ≥ 95 %, no sign run": lambda r: (
+        r["optimum_unseen_success"] >= 0.95 and r["optimum_unseen_ran_stop"] == 0
+    ),
+    "optimum unseen: median time to stop within 10 %": lambda r: (
+        abs(r["optimum_unseen_tts_rel"]) <= 0.10
+    ),
+    "optimum unseen: median peak braking within 25 %": lambda r: (
+        abs(r["optimum_unseen_brake_rel"]) <= 0.25
+    ),
+    "optimum unseen: median cruise/limit within 0.03": lambda r: (
+        abs(r["optimum_unseen_cruise_gap"]) <= 0.03
+    ),
+    "DDPG ≥ 95 % seen and unseen, no sign run": lambda r: (
+        min(r["ddpg_seen_success"], r["ddpg_unseen_success"]) >= 0.95 and r["ddpg_ran_stop"] == 0
+    ),
+    "DDPG return within 3 % of the optimum's (seen)": lambda r: abs(r["ddpg_return_gap_rel"]) <= 0.03,
+}
+"""Issue #24's targets, each a test of one run's numbers (`run_numbers`)."""
+
+
+def evaluate_run(folder: Path, workers: int) -> tuple[Path, float, float]:
+    """Every policy of the run (and the optimum, SUMO's driver) on the family batch: the evaluation
+    folder, its wall seconds and the seconds the optimum's plans took."""
+    run = load_run(folder)
+    batch = run_batch(run, BATCH)
+    policies, _ = resolve_policies(run, None)
+    out = folder / OUT
+    evaluation = evaluate(run, batch, policies, out, workers)
+    account = json.loads((out / "evaluation.json").read_text())
+    return out, evaluation.wall_s, float(account.get("optimum_plans_s", np.nan))
+
+
+def girl_returns(run_folder: Path, out: Path, metrics: pd.DataFrame, policy: str) -> pd.Series:
+    """Each case's return of `policy` under the run's reward at GIRL's γ, from its saved states."""
+    reward, gamma = Reward.from_girl(run_folder / "girl.json"), girl_gamma(run_folder / "girl.json")
+    states = load_trajectories(out / "trajectories" / f"{policy}.npz")
+    mine = metrics[(metrics["policy"] == policy) & (metrics["error"] == "")]
+    values = {}
+    for case_id, outcome in zip(mine["case_id"], mine["outcome"], strict=True):
+        rows = states[case_id]
+        final = float(rows[-1, STATE_FIELDS.index("d_stop")])
+        trajectory = Trajectory(rows, np.zeros(len(rows) - 1), outcome, final)
+        values[case_id] = reward.discounted_return(trajectory, gamma)
+    return pd.Series(values, dtype=float)
+
+
+def family_rows(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Per family and policy: success, sign runs and the behaviour gaps (headline's, per family)."""
+    tables = []
+    for family in ("seen", "unseen"):
+        part = metrics[metrics["family"] == family]
+        table = headline_table(part).drop(columns=["success_seen", "success_unseen"])
+        success = part.groupby("policy")["success"].mean()
+        table.insert(2, "success", table["policy"].map(success))
+        tables.append(table.assign(family=family))
+    return pd.concat(tables, ignore_index=True)
+
+
+def run_numbers(folder: Path, out: Path, rows: pd.DataFrame, metrics: pd.DataFrame) -> dict:
+    """The numbers issue #24's targets name, for one run."""
+
+    def row(policy: str, family: str) -> pd.Series:
+        return rows[(rows["policy"] == policy) & (rows["family"] == family)].iloc[0]
+
+    optimum, ddpg_seen, ddpg_unseen = (
+        row("optimum", "unseen"),
+        row("ddpg", "seen"),
+        row("ddpg", "unseen"),
+    )
+    seen = metrics[metrics["family"] == "seen"]
+    ddpg, best = girl_returns(folder, out, seen, "ddpg"), girl_returns(folder, out, seen, "optimum")
+    both = ddpg.index.intersection(best.index)
+    gap = float((best[both].mean() - ddpg[both].mean()) / abs(best[both].mean()))
+    return {
+        "optimum_unseen_success": optimum["success"],
+        "optimum_unseen_ran_stop": int(optimum["ran_stop"]),
+        "optimum_unseen_tts_rel": optimum["time_to_stop_s_gap_rel"],
+        "optimum_unseen_brake_rel": optimum["peak_braking_ms2_gap_rel"],
+        "optimum_unseen_cruise_gap": optimum["cruise_ratio_gap"],
+        "ddpg_seen_success": ddpg_seen["success"], "ddpg_unseen_success": ddpg_unseen["success"],
+        "ddpg_ran_stop": int(ddpg_seen["ran_stop"] + ddpg_unseen["ran_stop"]),
+        "optimum_seen_return": float(best[both].mean()), "ddpg_seen_return": float(ddpg[both].mean()),
+        "ddpg_return_gap_rel": gap,
+    }  # fmt: skip
+
+
+def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
+    """One run's part of the report: the evaluation, its per-family table and the targets."""
+    from apprentice.report.blocks import markdown_table
+
+    out, wall_s, plans_s = evaluate_run(folder, workers)
+    metrics = load_metrics(out / "metrics.csv")
+    rows = family_rows(metrics)
+    numbers = run_numbers(folder, out, rows, metrics)
+    girl = json.loads((folder / "girl.json").read_text())
+    weights = " · ".join(f"{name} {value:.3f}" for name, value in girl["weights"].items())
+    cases = metrics.groupby("family")["case_id"].nunique().to_dict()
+    shown = rows.drop(columns=["policy", "cases"]).rename(columns={"label": "policy"})
+    verdicts = pd.DataFrame(
+        {"target": list(TARGETS), "met": ["yes" if test(numbers) else "no" for test in TARGETS.values()]}
+    )
+    lines = [
+        f"## {folder} (ω = {weights}; GIRL γ {girl['gamma']})",
+        "",
+        f"`apprentice evaluate --run {folder} --batch configs/batches/family.toml --out "
+        f"{folder}/{OUT}`: {cases.get('seen', 0)} seen and {cases.get('unseen', 0)} unseen cases per "
+        f"policy, {wall_s:.0f} s, of which {plans_s:.0f} s planning the optimum on the roads without a "
+        "cached plan.",
+        "",
+        markdown_table(shown),
+        "",
+        f"DDPG's mean return under ω at γ {girl['gamma']} on the seen cases: "
+        f"{numbers['ddpg_seen_return']:.3f}; the optimum's {numbers['optimum_seen_return']:.3f} "
+        f"(DDPG {100 * numbers['ddpg_return_gap_rel']:+.1f} % below it).",
+        "",
+        markdown_table(verdicts),
+        "",
+    ]
+    return lines, numbers
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+", help="run folders (make train's)")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    lines = [
+        "# The test of a reward on roads: the optimum and every learner on seen and unseen families",
+        "",
+        f"`python bench/reward_roads.py {' '.join(map(str, args.runs))}` (commit "
+        f"{commit.stdout.strip()}, {time.strftime('%Y-%m-%d', time.gmtime())}, 2 shared cores). "
+        "Success is `sumo_net.success` from fair starts (`sumo_net.trajectory.fair_start`); Δ is the "
+        "policy's median minus SUMO's driver's on the same cases of the family, rel. that over "
+        "SUMO's median (`apprentice.evaluation.headline`).",
+        "",
+    ]
+    results = {}
+    for folder in args.runs:
+        section, numbers = run_section(folder, args.workers)
+        lines += section
+        results[str(folder)] = numbers
+    (HERE / "reward_roads.md").write_text("\n".join(lines))
+    (HERE / "reward_roads.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
