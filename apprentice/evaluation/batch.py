@@ -139,14 +139,7 @@ def load_batch(path: str | Path) -> Batch:
     ```
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such batch file") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read the batch file ({error.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
+    data = _read_toml(path)
     _check_keys(path, "the batch file", data, _TOP_KEYS)
     seed = _value(path, "the batch file", "seed", data.get("seed", 0), SEED)
     name = data.get("name", path.stem)
@@ -173,6 +166,18 @@ def load_batch(path: str | Path) -> Batch:
         _value(path, "the batch file", "its cases", len(cases), BATCH_CASES)
     _check_unique(path, cases)
     return Batch(path, name, seed, tuple(cases), tuple(run_grids))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    """The batch file's TOML; InputError when it is absent, unreadable or malformed."""
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such batch file") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the batch file ({error.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: malformed TOML ({error})") from None
 
 
 def _check_unique(path: Path, cases: Sequence[EvalCase]) -> None:

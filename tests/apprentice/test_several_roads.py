@@ -103,10 +103,10 @@ def test_a_road_index_beyond_the_sidecar_is_one_line(two_road_set, tmp_path):
         DemoSet.load(bad)
 
 
-def test_the_runs_roads_are_the_seen_family_of_an_evaluation():
+def test_the_runs_roads_are_the_seen_family_of_an_evaluation(limit_drop_scenario):
     batch = load_batch(DEFAULT_BATCH)
     seen_speeds = {c.initial_speed for c in batch.cases if c.family == "seen"}
-    roads = ["/roads/a", "/roads/b"]
+    roads = [str(DEFAULT_SCENARIO), str(limit_drop_scenario.folder)]  # starts ≤ 70 km/h stay fair
     widened = seen_on_roads(batch, roads)
     seen = [c for c in widened.cases if c.family == "seen"]
     assert {c.scenario for c in seen} == set(roads) and len(seen) == 2 * len(seen_speeds)
