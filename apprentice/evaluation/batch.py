@@ -32,7 +32,7 @@ from sumo_net.ranges import (
     START_SPEED_KMH,
     Range,
 )
-from sumo_net.scenario import Scenario
+from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import fair_start, fair_start_on
 
 DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
@@ -336,10 +336,18 @@ def _fair_speeds(speeds: Sequence[float], road: GridRoad) -> list[float]:
     """A road's starts (m/s), each made fair (`fair_start`) on its limits; starts that meet are one."""
     _, spec, folder, layout = road
     if folder is not None:
-        scenario = Scenario.load(folder)
-        return list(dict.fromkeys(fair_start_on(v0, scenario) for v0 in speeds))
+        return list(dict.fromkeys(_fair_on_folder(v0, folder) for v0 in speeds))
     limits = (layout or spec).limits
     return list(dict.fromkeys(fair_start(v0, limits) for v0 in speeds))
+
+
+def _fair_on_folder(v0: float, folder: str) -> float:
+    """`fair_start_on` the scenario folder's road; `v0` as it is when the folder does not load (its
+    case is then recorded with the error when it runs, and the batch's other cases still run)."""
+    try:
+        return fair_start_on(v0, Scenario.load(folder))
+    except ScenarioError:
+        return v0
 
 
 def _grid_cases(
@@ -377,7 +385,7 @@ def _single_case(path: Path, where: str, table: Mapping[str, Any], seed: int, nu
     case_id = _case_id(path, where, table.get("id", f"{family}-case{number}"))
     if "scenario" in table:
         folder = _scenario_folder(path, where, table)
-        v0 = fair_start_on(v0, Scenario.load(folder))
+        v0 = _fair_on_folder(v0, folder)
         return EvalCase(case_id, family, v0, _seed(seed, case_id), None, folder)
     if "approach_m" not in table:
         raise InputError(f"{path}: {where}: give approach_m (m) or scenario (a folder)")
