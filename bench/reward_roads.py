@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from apprentice.evaluation.headline import headline_table  # noqa: E402
+from apprentice.evaluation.optimum import OPTIMUM_CACHE  # noqa: E402
 from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch  # noqa: E402
 from apprentice.evaluation.results import load_metrics, load_trajectories  # noqa: E402
 from apprentice.evaluation.runner import evaluate  # noqa: E402
@@ -59,18 +60,28 @@ TARGETS = {
     "DDPG return within 3 % of the optimum's (seen)": lambda r: abs(r["ddpg_return_gap_rel"]) <= 0.03,
 }
 """Issue #24's targets, each a test of one run's numbers (`run_numbers`)."""
+PARTS = ("success", "stopped_in_window", "speed_ok", "comfort_ok")
+"""metrics.csv's verdict columns, as rates per policy and family."""
+SHOWN = {"label": "policy", "family": "family", "success": "success %", "stopped_in_window": "stop ok %",
+         "speed_ok": "speed ok %", "comfort_ok": "comfort ok %", "ran_stop": "ran stop",
+         "cruise_ratio_gap": "Δ cruise/limit", "peak_braking_ms2_gap_rel": "Δ peak braking %",
+         "stop_distance_m_gap": "Δ stop (m)", "time_to_stop_s_gap_rel": "Δ time to stop %"}  # fmt: skip
+"""The per-family table's columns and labels (shares shown in %)."""
 
 
-def evaluate_run(folder: Path, workers: int) -> tuple[Path, float, float]:
-    """Every policy of the run (and the optimum, SUMO's driver) on the family batch: the evaluation
-    folder, its wall seconds and the seconds the optimum's plans took."""
+def evaluate_run(folder: Path, workers: int) -> tuple[Path, float, float, int]:
+    """Every policy of the run (and the optimum, SUMO's driver) on the family batch, every episode
+    run: the evaluation folder, its wall seconds, the seconds the optimum's plans took and how many
+    roads were planned (those without a plan cached in the run)."""
     run = load_run(folder)
     batch = run_batch(run, BATCH)
     policies, _ = resolve_policies(run, None)
     out = folder / OUT
-    evaluation = evaluate(run, batch, policies, out, workers)
+    cached = len(list(run.path(OPTIMUM_CACHE).glob("*.npz")))
+    evaluation = evaluate(run, batch, policies, out, workers, full=True)
     account = json.loads((out / "evaluation.json").read_text())
-    return out, evaluation.wall_s, float(account.get("optimum_plans_s", np.nan))
+    planned = len(list(run.path(OPTIMUM_CACHE).glob("*.npz"))) - cached
+    return out, evaluation.wall_s, float(account["optimum_plans_s"]), planned
 
 
 def girl_returns(run_folder: Path, out: Path, metrics: pd.DataFrame, policy: str) -> pd.Series:
@@ -88,13 +99,15 @@ def girl_returns(run_folder: Path, out: Path, metrics: pd.DataFrame, policy: str
 
 
 def family_rows(metrics: pd.DataFrame) -> pd.DataFrame:
-    """Per family and policy: success, sign runs and the behaviour gaps (headline's, per family)."""
+    """Per family and policy: success and its parts, sign runs and the behaviour gaps (headline's, per
+    family)."""
     tables = []
     for family in ("seen", "unseen"):
         part = metrics[metrics["family"] == family]
         table = headline_table(part).drop(columns=["success_seen", "success_unseen"])
-        success = part.groupby("policy")["success"].mean()
-        table.insert(2, "success", table["policy"].map(success))
+        rates = part.groupby("policy")[list(PARTS)].mean()
+        for position, column in enumerate(PARTS, start=2):
+            table.insert(position, column, table["policy"].map(rates[column]))
         tables.append(table.assign(family=family))
     return pd.concat(tables, ignore_index=True)
 
@@ -131,14 +144,17 @@ def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
     """One run's part of the report: the evaluation, its per-family table and the targets."""
     from apprentice.report.blocks import markdown_table
 
-    out, wall_s, plans_s = evaluate_run(folder, workers)
+    out, wall_s, plans_s, planned = evaluate_run(folder, workers)
     metrics = load_metrics(out / "metrics.csv")
     rows = family_rows(metrics)
     numbers = run_numbers(folder, out, rows, metrics)
     girl = json.loads((folder / "girl.json").read_text())
     weights = " · ".join(f"{name} {value:.3f}" for name, value in girl["weights"].items())
     cases = metrics.groupby("family")["case_id"].nunique().to_dict()
-    shown = rows.drop(columns=["policy", "cases"]).rename(columns={"label": "policy"})
+    shown = rows[list(SHOWN)].copy()
+    percent = [*PARTS, "peak_braking_ms2_gap_rel", "time_to_stop_s_gap_rel"]
+    shown[percent] = (100 * shown[percent]).round(1)
+    shown = shown.rename(columns=SHOWN)
     verdicts = pd.DataFrame(
         {"target": list(TARGETS), "met": ["yes" if test(numbers) else "no" for test in TARGETS.values()]}
     )
@@ -147,8 +163,8 @@ def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
         "",
         f"`apprentice evaluate --run {folder} --batch configs/batches/family.toml --out "
         f"{folder}/{OUT}`: {cases.get('seen', 0)} seen and {cases.get('unseen', 0)} unseen cases per "
-        f"policy, {wall_s:.0f} s, of which {plans_s:.0f} s planning the optimum on the roads without a "
-        "cached plan.",
+        f"policy, {wall_s:.0f} s on {workers} workers, of which {plans_s:.0f} s planning the optimum "
+        f"on {planned} roads (the others' plans were cached in the run).",
         "",
         markdown_table(shown),
         "",
