@@ -252,7 +252,7 @@ def _road(path: Path, where: str, table: Mapping[str, Any], approach: Any) -> Ro
 
 def _scenario_folder(path: Path, where: str, table: Mapping[str, Any]) -> str:
     value = table["scenario"]
-    given = sorted(set(_ROAD_KEYS) & set(table))
+    given = sorted((set(_ROAD_KEYS) | set(_FAMILY_KEYS)) & set(table))
     if given:
         raise InputError(f"{path}: {where}: give scenario or {', '.join(given)}, not both")
     if not isinstance(value, str) or not value:
@@ -302,6 +302,9 @@ def _grid_roads(path: Path, where: str, grid: Mapping[str, Any]) -> list[GridRoa
         return [(Path(folder).name, None, folder, None)]
     if "road_family" in grid:
         return _family_roads(path, where, grid)
+    orphans = sorted({"roads", "road_seed"} & set(grid))
+    if orphans:
+        raise InputError(f"{path}: {where}: {', '.join(orphans)} need road_family (a family file)")
     approaches = grid.get("approach_m")
     if not isinstance(approaches, list) or not approaches:
         raise InputError(

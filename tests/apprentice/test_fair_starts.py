@@ -100,6 +100,8 @@ def test_the_shipped_family_batch_has_the_runs_roads_and_twelve_unseen_roads():
         ('road_family = "{family}"\napproach_m = [100]', "give road_family or approach_m, not both"),
         ('road_family = "nowhere.toml"', "nowhere.toml"),
         ('road_family = "{family}"\nroads = 0', "roads: must be an integer in"),
+        ("roads = 3\napproach_m = [100]", "roads need road_family"),
+        ('road_family = "{family}"\nscenario = "."', "give scenario or road_family, not both"),
     ],
 )
 def test_a_bad_family_or_run_roads_grid_is_one_error(tmp_path, small_family, grid, problem):
