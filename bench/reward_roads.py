@@ -170,7 +170,7 @@ def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
         "",
         f"DDPG's mean return under ω at γ {girl['gamma']} on the seen cases: "
         f"{numbers['ddpg_seen_return']:.3f}; the optimum's {numbers['optimum_seen_return']:.3f} "
-        f"(DDPG {100 * numbers['ddpg_return_gap_rel']:+.1f} % below it).",
+        f"(DDPG {100 * numbers['ddpg_return_gap_rel']:.1f} % below it).",
         "",
         markdown_table(verdicts),
         "",
