@@ -109,3 +109,23 @@ def test_a_bad_family_or_run_roads_grid_is_one_error(tmp_path, small_family, gri
     path.write_text(f'[[grid]]\nfamily = "x"\nspeeds_kmh = [30]\n{grid.format(family=small_family)}\n')
     with pytest.raises(InputError, match=problem):
         load_batch(path)
+
+
+class _Braking:
+    """A stand-in expert for the stop check: its greedy policy brakes gently throughout."""
+
+    def greedy(self):
+        return _brake
+
+
+def _brake(obs, rng) -> float:
+    return -0.2
+
+
+def test_the_expert_stop_check_drives_fair_starts(limit_drop_scenario):
+    from irl.expert_fit import stop_check
+    from sumo_net import RolloutPool
+
+    with RolloutPool(workers=0) as pool:
+        table = stop_check(_Braking(), pool, str(limit_drop_scenario.folder), speeds_kmh=(30.0, 90.0))
+    assert list(table["start_kmh"]) == [30.0, pytest.approx(78.0, abs=0.1)]
