@@ -3,25 +3,40 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels)
 EXTRAS ?= dev,sb3,video,parquet
+# The installer: uv (from PyPI; the one on the PATH, else put into the venv by pip in seconds) installs
+# the extras in about 10 s where pip takes about a minute. Where uv cannot be had or fails, plain pip
+# does it; `make setup INSTALLER=pip` asks for pip.
+INSTALLER ?= uv
+PIP := $(BIN)/pip install --quiet --disable-pip-version-check
+UV := $(or $(shell command -v uv 2>/dev/null),$(BIN)/uv)
+# Workers of `make test` (pytest-xdist): `auto` is one per core; TEST_JOBS=0 runs in one process.
+TEST_JOBS ?= auto
 
 .PHONY: setup train test test-all lint format bench clean report
 CONFIG ?= configs/default.toml
 
 setup: $(VENV)/.installed
 
+# $(call install,ARGS): install ARGS into the venv with the pins, by uv where it can be had, else pip.
+define install
+	if [ "$(INSTALLER)" = uv ] && { [ -x "$(UV)" ] || $(PIP) uv >/dev/null 2>&1; } \
+		&& "$(UV)" pip install --quiet --python $(BIN)/python $(PIP_LOCAL) -c constraints.txt $(1); \
+	then :; else $(PIP) $(PIP_LOCAL) -c constraints.txt $(1); fi
+endef
+
 $(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
-	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[$(EXTRAS)]'
+	$(call install,-e '.[$(EXTRAS)]')
 	touch $@
 
 train: setup
 	$(BIN)/apprentice train all --config $(CONFIG)
 
 test: setup
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(TEST_JOBS)
 
 test-all: setup
-	$(BIN)/pytest -q -m ""
+	$(BIN)/pytest -q -n $(TEST_JOBS) -m ""
 
 lint: setup
 	$(BIN)/ruff check .
@@ -35,7 +50,7 @@ bench: $(VENV)/.bench-installed
 	$(BIN)/python bench/run.py
 
 $(VENV)/.bench-installed: $(VENV)/.installed
-	$(BIN)/pip install --quiet --disable-pip-version-check $(PIP_LOCAL) -c constraints.txt -e '.[$(EXTRAS),bench]'
+	$(call install,-e '.[$(EXTRAS),bench]')
 	touch $@
 
 report: setup

@@ -126,6 +126,8 @@ class Session:
                 termios.tcsetwinsize(0, (24, 200))  # wide enough for the whole status line
                 signal.signal(signal.SIGINT, signal.SIG_DFL)  # even if the test runner ignores Ctrl-C
                 env = dict(os.environ, PYTHONPATH=str(ROOT))
+                for name in ("COLUMNS", "LINES"):  # set by pytest-xdist's workers (80×24); they
+                    env.pop(name, None)  # would override the pty's size, cutting the status line
                 os.chdir(ROOT)
                 os.execve(sys.executable, [sys.executable, *DRIVE, *args], env)
             finally:
