@@ -1,12 +1,24 @@
-"""Shared fixtures: scenarios built once per session, one live env per test module (helpers that are
-not fixtures are in `tests/helpers.py`)."""
+"""Shared fixtures (helpers that are not fixtures are in `tests/helpers.py`).
+
+Built once per test run (per pytest-xdist worker: each worker is a process of its own), so that tests
+share them rather than each building or training its own; treat them as read-only and copy a folder
+(`shutil.copytree`, or `tests.reliability.conftest.copy_run`) before changing it:
+- `default_scenario`, `limit_drop_scenario`: the shipped road loaded, and a built road with a drop;
+- `small_family`: a family file of short roads (`tests.helpers.SMALL_FAMILY`);
+- `run`: a small trained run folder (12 SUMO demonstrations, the expert fitted on them, a girl.json of
+  fixed weights); `batch`: a tiny evaluation batch of two roads for it.
+Per test module: `env`, one live `StopSignEnv` (libsumo allows one simulation per process, and a
+module's tests run in one worker).
+"""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
 
+from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS
 from sumo_net import DEFAULT_SCENARIO, Scenario, StopSignEnv
 from sumo_net.build import RoadLayout, build_scenario, parse_limits
 from tests.helpers import SMALL_FAMILY
@@ -52,3 +64,62 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+TINY_BATCH = """
+name = "tiny"
+[[case]]
+id = "road-60"
+family = "seen"
+speed_kmh = 60
+scenario = "{scenario}"
+[[grid]]
+family = "unseen"
+speeds_kmh = [50]
+approach_m = [150]
+limits = [[0, 60], [70, 40]]
+"""
+
+
+@pytest.fixture(scope="session")
+def run(tmp_path_factory):
+    """A small run: 12 SUMO demonstrations, the expert fitted on them, a girl.json with fixed weights.
+    The demonstrations run in this process (workers 0): starting a pool of worker processes costs
+    seconds, more than these 12 episodes."""
+    from irl.demos.dataset import DemoSet
+    from irl.demos.generate import DemoSpec, generate_demos
+    from irl.expert_fit import fit_expert
+
+    folder = tmp_path_factory.mktemp("run")
+    generate_demos(DemoSpec("normal", 12, 2, (30.0, 70.0)), 0, folder / "demos.csv", ["test"])
+    fit_expert(DemoSet.load(folder / "demos.csv"), "good").policy.save(folder / "expert_policy.npz")
+    girl = {
+        "weights": dict(zip(FEATURE_NAMES, (0.3, 0.2, 0.5), strict=True)),
+        "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
+        "column_norms": [1.0, 0.5, 0.1],
+        "dropped": [],
+        "singular_values": [1.0, 0.5, 0.1],
+        "conditioning": 0.1,
+        "gradient_norm": 0.0,
+        "on_vertex": False,
+        "feature_set": "smooth",
+        "reward_config": DEFAULT_CONFIG.as_dict(),
+        "source": "demos",
+        "estimator": "gpomdp",
+        "gamma": 0.995,
+        "bootstrap": 0,
+        "episodes": 12,
+        "steps": 0,
+        "seconds": 0.0,
+        "paper_weights": list(PAPER_WEIGHTS),
+    }
+    (folder / "girl.json").write_text(json.dumps(girl))
+    return folder
+
+
+@pytest.fixture(scope="session")
+def batch(tmp_path_factory):
+    """Two cases: the shipped road from a folder, and a built 150 m road with a limit drop."""
+    path = tmp_path_factory.mktemp("batch") / "tiny.toml"
+    path.write_text(TINY_BATCH.format(scenario=DEFAULT_SCENARIO))
+    return path

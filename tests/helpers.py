@@ -1,9 +1,11 @@
-"""Helpers the tests share: a scripted stopping driver, the CLI in a subprocess, an episode on a live
-env, a small SUMO demonstration set, and a small road family with broken variants of it. Fixtures live
-in `conftest.py`."""
+"""Helpers the tests share: a scripted stopping driver, the CLI in a subprocess or in this process, an
+episode on a live env, a small SUMO demonstration set, and a small road family with broken variants of
+it. Fixtures live in `conftest.py`."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -49,6 +51,24 @@ def run_apprentice(*args: str, cwd: Path | None = None) -> subprocess.CompletedP
         [sys.executable, "-m", "apprentice.cli", *map(str, args)],
         capture_output=True, text=True, cwd=cwd, env=env, check=False,
     )  # fmt: skip
+
+
+def apprentice_here(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """The `apprentice` CLI called in this process (`main([...])`): its exit code and what it printed
+    on stdout and stderr, as `run_apprentice` returns them, without a new interpreter's imports (about
+    2 s). For what a command does or refuses; a test of its process (signals, exit at a kill, its
+    workers, its environment) keeps `run_apprentice`. An exception it does not handle fails the test
+    with its traceback, as a subprocess's traceback on stderr would."""
+    from apprentice.cli.main import main
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with (
+        contextlib.chdir(cwd or Path.cwd()),
+        contextlib.redirect_stdout(stdout),
+        contextlib.redirect_stderr(stderr),
+    ):
+        code = main([str(a) for a in args])
+    return subprocess.CompletedProcess(args, code, stdout.getvalue(), stderr.getvalue())
 
 
 def make_set(pool: RolloutPool, style: str, episodes: int, bad: int, seed: int = 0) -> DemoSet:

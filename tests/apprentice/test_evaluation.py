@@ -18,65 +18,8 @@ from apprentice.evaluation.results import (
     load_trajectories,
     trajectory_metrics,
 )
-from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS
 from sumo_net import DEFAULT_SCENARIO, Trajectory
 from sumo_net.dynamics import G
-
-TINY_BATCH = """
-name = "tiny"
-[[case]]
-id = "road-60"
-family = "seen"
-speed_kmh = 60
-scenario = "{scenario}"
-[[grid]]
-family = "unseen"
-speeds_kmh = [50]
-approach_m = [150]
-limits = [[0, 60], [70, 40]]
-"""
-
-
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """A small run: 12 SUMO demonstrations, the expert fitted on them, a girl.json with fixed weights."""
-    from irl.demos.dataset import DemoSet
-    from irl.demos.generate import DemoSpec, generate_demos
-    from irl.expert_fit import fit_expert
-
-    folder = tmp_path_factory.mktemp("run")
-    generate_demos(DemoSpec("normal", 12, 2, (30.0, 70.0)), 2, folder / "demos.csv", ["test"])
-    fit_expert(DemoSet.load(folder / "demos.csv"), "good").policy.save(folder / "expert_policy.npz")
-    girl = {
-        "weights": dict(zip(FEATURE_NAMES, (0.3, 0.2, 0.5), strict=True)),
-        "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
-        "column_norms": [1.0, 0.5, 0.1],
-        "dropped": [],
-        "singular_values": [1.0, 0.5, 0.1],
-        "conditioning": 0.1,
-        "gradient_norm": 0.0,
-        "on_vertex": False,
-        "feature_set": "smooth",
-        "reward_config": DEFAULT_CONFIG.as_dict(),
-        "source": "demos",
-        "estimator": "gpomdp",
-        "gamma": 0.995,
-        "bootstrap": 0,
-        "episodes": 12,
-        "steps": 0,
-        "seconds": 0.0,
-        "paper_weights": list(PAPER_WEIGHTS),
-    }
-    (folder / "girl.json").write_text(json.dumps(girl))
-    return folder
-
-
-@pytest.fixture(scope="module")
-def batch(tmp_path_factory):
-    """Two cases: the shipped road from a folder, and a built 150 m road with a limit drop."""
-    path = tmp_path_factory.mktemp("batch") / "tiny.toml"
-    path.write_text(TINY_BATCH.format(scenario=DEFAULT_SCENARIO))
-    return path
 
 
 @pytest.fixture(scope="module")

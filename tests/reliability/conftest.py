@@ -1,6 +1,5 @@
-"""Fixtures of the reliability tests: the small trained run and tiny batch of
-`tests/apprentice/test_evaluation.py` (12 demonstrations, the expert, a girl.json), and a copy of the
-run holding an evaluation."""
+"""Fixtures of the reliability tests: a copy of the small trained run of `tests/conftest.py` (`run`,
+evaluated on its tiny `batch`), and `copy_run` to make a copy a test may change."""
 
 from __future__ import annotations
 
@@ -9,8 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.apprentice.test_evaluation import batch, run  # noqa: F401 (fixtures)
-from tests.reliability.helpers import apprentice
+from tests.helpers import apprentice_here
 
 RUN_FILES = ("demos.csv", "demos.json", "expert_policy.npz", "girl.json")
 
@@ -23,13 +21,12 @@ def copy_run(source: Path, to: Path) -> Path:
     return to
 
 
-@pytest.fixture(scope="module")
-def evaluated_run(run, batch, tmp_path_factory):  # noqa: F811
+@pytest.fixture(scope="session")
+def evaluated_run(run, batch, tmp_path_factory):
     """A copy of the small run with an evaluation of `sumo` on the tiny batch (run and batch given by
-    absolute paths); copy it (`shutil.copytree`) to change it."""
+    absolute paths), built once per test run; copy it (`shutil.copytree`) to change it."""
     copy = copy_run(run, tmp_path_factory.mktemp("evaluated") / "run")
-    result = apprentice(
-        "evaluate", "--run", copy.resolve(), "--batch", Path(batch).resolve(), "--policies", "sumo"
-    )
+    args = ["--batch", Path(batch).resolve(), "--policies", "sumo", "--workers", 0]
+    result = apprentice_here("evaluate", "--run", copy.resolve(), *args)
     assert result.returncode == 0, result.stderr
     return copy

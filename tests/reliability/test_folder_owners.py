@@ -1,7 +1,8 @@
 """Reliability: a command deletes or replaces only what it made, marked as such. A cache, a run's
 road cache, an evaluation, a report, a sweep and a family folder: a user's files there (hidden ones
 included, and the targets of symbolic links) are never deleted or overwritten, and grid values that
-would share one trial folder are refused before anything runs."""
+would share one trial folder are refused before anything runs. The commands run in this process
+(`tests.helpers.apprentice_here`): what they write or refuse is tested here, not their processes."""
 
 from __future__ import annotations
 
@@ -16,8 +17,9 @@ from sumo_net.errors import InputError
 from sumo_net.family import FamilySpec
 from sumo_net.road_cache import cached_roads
 from tests.apprentice.test_sweep import sweep_file
+from tests.helpers import apprentice_here as apprentice
 from tests.reliability.conftest import copy_run
-from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
+from tests.reliability.helpers import assert_bad_input, snapshot
 
 
 def users_folder(folder: Path) -> Path:
@@ -46,7 +48,8 @@ def test_a_run_whose_road_cache_links_elsewhere_keeps_what_is_there(run, batch, 
     before = snapshot(home)
     copy = copy_run(run, tmp_path / "run")
     (copy / "scenarios").symlink_to(home)
-    result = apprentice("evaluate", "--run", copy, "--policies", "sumo", "--batch", batch, "--full")
+    args = ["--policies", "sumo", "--batch", batch, "--full", "--workers", 0]
+    result = apprentice("evaluate", "--run", copy, *args)
     assert result.returncode == 0, result.stderr
     assert {k: v for k, v in snapshot(home).items() if k in before} == before
 
@@ -94,12 +97,13 @@ def test_a_report_folder_that_is_a_link_is_refused_and_its_target_kept(evaluated
 
 def test_sweep_refuses_an_out_folder_that_is_a_run(evaluated_run, tmp_path):
     path = sweep_file(tmp_path, '"*.seed" = [0]\n')
-    (evaluated_run / "report").mkdir(exist_ok=True)
-    (evaluated_run / "report" / "report.md").write_text("the run's report\n")
-    before = snapshot(evaluated_run)
-    result = apprentice("sweep", path, "--out", evaluated_run, cwd=tmp_path)
-    assert_bad_input(result, str(evaluated_run), "not made by apprentice sweep")
-    assert snapshot(evaluated_run) == before
+    run = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
+    (run / "report").mkdir(exist_ok=True)
+    (run / "report" / "report.md").write_text("the run's report\n")
+    before = snapshot(run)
+    result = apprentice("sweep", path, "--out", run, cwd=tmp_path)
+    assert_bad_input(result, str(run), "not made by apprentice sweep")
+    assert snapshot(run) == before
 
 
 @pytest.mark.parametrize(

@@ -23,7 +23,6 @@ from apprentice.report.build import REPORT_MARKER
 from sumo_net.build import BUILD_MARKER
 from sumo_net.family_folder import FAMILY_MARKER
 from sumo_net.files import PARTIAL_SUFFIX
-from tests.apprentice.test_evaluation import run  # noqa: F401 (a fixture)
 from tests.conftest import ROOT
 from tests.helpers import SMALL_FAMILY
 from tests.reliability.helpers import HANG_LIMIT_S, apprentice
@@ -115,7 +114,7 @@ def assert_os_error(result: subprocess.CompletedProcess, fault: str, path: Path)
 
 
 @pytest.fixture(scope="module")
-def evaluated(run, tmp_path_factory) -> Path:  # noqa: F811 (the imported fixture)
+def evaluated(run, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("evaluation")
     args = ["evaluate", "--run", run, "--policies", "sumo", "--out", out, "--workers", 1]
     assert main(list(map(str, args))) == 0

@@ -13,7 +13,7 @@ import pytest
 
 from apprentice.cli.main import main
 from apprentice.evaluation.batch import KMH, load_batch
-from tests.apprentice.test_evaluation import KillsItsWorkerAt50, batch, run  # noqa: F401 (fixtures)
+from tests.apprentice.test_evaluation import KillsItsWorkerAt50
 from tests.conftest import ROOT
 from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
 
@@ -32,7 +32,7 @@ def _gcs_running() -> bool:
 
 
 @pytest.fixture(scope="module")
-def evaluated(run, tmp_path_factory) -> Path:  # noqa: F811 (the imported fixture)
+def evaluated(run, tmp_path_factory) -> Path:
     """A finished evaluation (`sumo` on the tiny run, the local backend): its folder."""
     out = tmp_path_factory.mktemp("evaluation")
     args = ["evaluate", "--run", run, "--policies", "sumo", "--out", out, "--workers", 1]
@@ -44,11 +44,7 @@ def evaluated(run, tmp_path_factory) -> Path:  # noqa: F811 (the imported fixtur
 @pytest.mark.parametrize(
     "address", ["auto", "127.0.0.1:1", "ray://127.0.0.1:1"], ids=["auto", "host:port", "ray://"]
 )
-def test_an_address_that_cannot_be_joined_is_one_line_and_changes_nothing(
-    address,
-    run,  # noqa: F811 (the imported fixture)
-    evaluated,
-):
+def test_an_address_that_cannot_be_joined_is_one_line_and_changes_nothing(address, run, evaluated):
     """`auto` with no cluster here, a port where nothing listens, ray:// (without Ray's client, or
     nothing there): exit 2 in one line naming the address, within the hang limit (before: no answer
     after 150 s, or a traceback), and the finished evaluation is still there, unchanged (before: its
@@ -88,13 +84,7 @@ def local_ray():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("dies", ["every time", "once"])
-def test_an_actor_killed_mid_batch_fails_only_its_case(
-    dies,
-    local_ray,
-    run,  # noqa: F811 (the imported fixture)
-    batch,  # noqa: F811 (the imported fixture)
-    tmp_path,
-):
+def test_an_actor_killed_mid_batch_fails_only_its_case(dies, local_ray, run, batch, tmp_path):
     """A policy that kills its Ray actor at the 50 km/h case: the evaluation ends with its tables
     and evaluation.json; killed every time, that case alone has an error (WorkerError); killed once,
     none (its case ran again on another actor)."""

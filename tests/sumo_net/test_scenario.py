@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sumo_net import DEFAULT_SCENARIO, Scenario, ScenarioError, StopSignEnv
-from tests.helpers import run_apprentice
+from tests.helpers import apprentice_here, run_apprentice
 
 KMH = 1 / 3.6
 
@@ -33,7 +33,7 @@ def test_built_scenario_has_its_limits_and_stop_line(limit_drop_scenario):
 
 
 def test_allway_stop_is_a_stop_too(tmp_path):
-    result = run_apprentice("scenario", "build", tmp_path / "allway", "--approach", "300",
+    result = apprentice_here("scenario", "build", tmp_path / "allway", "--approach", "300",
                             "--stop-type", "allway_stop")  # fmt: skip
     assert result.returncode == 0, result.stderr
     s = Scenario.load(tmp_path / "allway")
@@ -41,7 +41,7 @@ def test_allway_stop_is_a_stop_too(tmp_path):
 
 
 def test_check_prints_json(limit_drop_scenario):
-    result = run_apprentice("scenario", "check", limit_drop_scenario.folder, "--json")
+    result = apprentice_here("scenario", "check", limit_drop_scenario.folder, "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["stop_line_m"] == pytest.approx(250.0, abs=0.5)
@@ -61,7 +61,7 @@ def test_hand_edited_speed_reaches_the_env_after_rebuild(tmp_path):
     edges.write_text(re.sub(r'speed="16\.6667"', 'speed="13.8889"', edges.read_text(), count=1))
     with pytest.raises(ScenarioError, match="stale net"):
         Scenario.load(folder)
-    result = run_apprentice("scenario", "build", "--from", folder)
+    result = apprentice_here("scenario", "build", "--from", folder)
     assert result.returncode == 0, result.stderr
     env = StopSignEnv(scenario=folder)
     try:
@@ -105,7 +105,7 @@ def test_bad_scenario_names_the_file(tmp_path, kind):
     with pytest.raises(ScenarioError, match=problem) as caught:
         Scenario.load(folder)
     assert Path(bad_file).name in str(caught.value)
-    result = run_apprentice("scenario", "check", folder)
+    result = apprentice_here("scenario", "check", folder)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
@@ -116,8 +116,8 @@ def test_no_stop_on_the_route(tmp_path):
     folder = _copy(DEFAULT_SCENARIO, tmp_path)
     nodes = next(folder.glob("*.nod.xml"))
     nodes.write_text(nodes.read_text().replace('type="priority_stop"', 'type="priority"'))
-    assert run_apprentice("scenario", "build", "--from", folder).returncode == 2
-    result = run_apprentice("scenario", "check", folder)
+    assert apprentice_here("scenario", "build", "--from", folder).returncode == 2
+    result = apprentice_here("scenario", "check", folder)
     assert result.returncode == 2 and "no stop on the ego's route" in result.stderr
     assert "Traceback" not in result.stderr
 
@@ -126,15 +126,15 @@ def test_stale_net_is_refused(tmp_path):
     folder = _copy(DEFAULT_SCENARIO, tmp_path)
     nodes = next(folder.glob("*.nod.xml"))
     nodes.write_text(nodes.read_text().replace('y="0"', 'y="0.0"', 1))
-    result = run_apprentice("scenario", "check", folder)
+    result = apprentice_here("scenario", "check", folder)
     assert result.returncode == 2 and "stale net" in result.stderr and "net.xml" in result.stderr
 
 
 def test_bad_flags_exit_2_with_one_line(tmp_path):
-    for args in (["scenario", "build", tmp_path / "x", "--limit", "fast"],
-                 ["scenario", "build", tmp_path / "y", "--limit", "10:60"],
-                 ["scenario", "frobnicate"]):  # fmt: skip
-        result = run_apprentice(*args)
+    for args, cli in ((["scenario", "build", tmp_path / "x", "--limit", "fast"], apprentice_here),
+                      (["scenario", "build", tmp_path / "y", "--limit", "10:60"], apprentice_here),
+                      (["scenario", "frobnicate"], run_apprentice)):  # fmt: skip
+        result = cli(*args)  # the last as a user types it: the command's own exit code
         assert result.returncode == 2, args
         assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
