@@ -18,9 +18,13 @@ CONFIG ?= configs/default.toml
 setup: $(VENV)/.installed
 
 # $(call install,ARGS): install ARGS into the venv with the pins, by uv where it can be had, else pip.
+# uv compiles the packages' bytecode only when asked (pip always does): without it every new
+# interpreter compiles torch and pandas from source again (where PYTHONDONTWRITEBYTECODE is set it
+# keeps none), seconds per test that starts the `apprentice` command.
 define install
 	if [ "$(INSTALLER)" = uv ] && { [ -x "$(UV)" ] || $(PIP) uv >/dev/null 2>&1; } \
-		&& "$(UV)" pip install --quiet --python $(BIN)/python $(PIP_LOCAL) -c constraints.txt $(1); \
+		&& "$(UV)" pip install --quiet --compile-bytecode --python $(BIN)/python $(PIP_LOCAL) \
+			-c constraints.txt $(1); \
 	then :; else $(PIP) $(PIP_LOCAL) -c constraints.txt $(1); fi
 endef
 
