@@ -24,9 +24,10 @@ from sumo_net.dynamics import G
 
 @pytest.fixture(scope="module")
 def evaluated(run, batch, tmp_path_factory):
-    """`sumo` and `expert` on the tiny batch, with 1 and with 2 workers (twice): the output folders."""
+    """`sumo` and `expert` on the tiny batch, with 1 and with 2 workers, and again in this process
+    (workers 0): the output folders."""
     outs = {}
-    for name, workers in (("one", 1), ("two", 2), ("again", 2)):
+    for name, workers in (("one", 1), ("two", 2), ("again", 0)):
         out = tmp_path_factory.mktemp(f"evaluation-{name}")
         args = ["evaluate", "--run", run, "--policies", "sumo,expert", "--batch", batch]
         assert main([*map(str, args), "--out", str(out), "--workers", str(workers)]) == 0
@@ -80,7 +81,7 @@ def test_a_broken_scenario_is_recorded_and_the_other_case_runs(run, tmp_path):
     )
     out = tmp_path / "evaluation"
     args = ["evaluate", "--run", run, "--policies", "expert", "--batch", batch, "--out", out]
-    assert main(list(map(str, args))) == 0
+    assert main([*map(str, args), "--workers", "0"]) == 0
     metrics = load_metrics(out / "metrics.csv").set_index("case_id")
     assert "malformed XML" in metrics.loc["broken", "error"]
     assert metrics.loc["broken", "outcome"] == "error" and not metrics.loc["broken", "success"]
@@ -115,7 +116,7 @@ def test_report_evaluates_first_when_the_run_has_no_evaluation(run, tmp_path, mo
     copy.mkdir()
     for name in ("demos.csv", "demos.json", "expert_policy.npz", "girl.json"):
         shutil.copyfile(run / name, copy / name)
-    assert main(["report", "--run", str(copy), "--workers", "1"]) == 0
+    assert main(["report", "--run", str(copy), "--workers", "0"]) == 0
     assert (copy / "evaluation" / "evaluation.json").is_file()
     assert "data:image/png;base64," in (copy / "report" / "report.html").read_text()
 
@@ -253,6 +254,7 @@ class KillsItsWorkerAt50InBatches(KillsItsWorkerAt50):
         return np.array([self(row, rng) for row, rng in zip(obs, rngs, strict=True)])
 
 
+@pytest.mark.slow  # a killed worker, in make test: test_a_worker_killed_mid_episode_fails_only_its_case
 def test_a_worker_killed_in_a_road_batch_fails_only_its_case(run, batch, tmp_path):
     """The batch dies with its worker; its items then run one at a time, and only the killer's 50
     km/h case is lost."""
@@ -306,7 +308,7 @@ def test_road_batches_give_the_tables_of_single_episodes(run, batch, tmp_path):
         units = road_batches(work_items(the_run, policies, cases, errors, [], None))
         assert [len(unit) for unit in units] == ([3, 3] if kind == "batched" else [])  # 2 roads
         outs[kind] = tmp_path / kind
-        evaluate(the_run, load_batch(batch), policies, outs[kind], workers=2)
+        evaluate(the_run, load_batch(batch), policies, outs[kind], workers=0)
     for name in ("metrics.csv", "summary.csv", "style_cases.csv", "style.csv"):
         assert (outs["batched"] / name).read_text() == (outs["single"] / name).read_text(), name
     assert (load_metrics(outs["batched"] / "metrics.csv")["error"] == "").all()
@@ -325,6 +327,7 @@ def _sumo_and_killer(run, marker):
     return the_run, [resolve_policy(the_run, "sumo"), killer]
 
 
+@pytest.mark.slow  # a rerun that reuses, in make test: test_a_finished_evaluation_is_reused_...
 def test_a_rerun_runs_only_the_failed_case_and_ends_with_a_clean_runs_results(run, batch, tmp_path):
     """The killer fails its 50 km/h case while the marker exists; rerun without it, the folder holds
     what a clean full evaluation writes, and the episodes that had run were not run again."""
@@ -362,6 +365,7 @@ def _evaluate_in_a_process(run, batch, marker, out) -> None:
     evaluate(the_run, load_batch(batch), policies, out, workers=0)
 
 
+@pytest.mark.slow
 def test_a_killed_rerun_leaves_no_finished_evaluation(run, batch, tmp_path):
     import multiprocessing
 
@@ -397,6 +401,7 @@ def test_a_finished_evaluation_is_reused_only_for_the_same_inputs_and_files(
     style = load_metrics(out / "style_cases.csv")
     episodes = len(load_metrics(out / "metrics.csv")) + (style["policy"] != DEMOS_NAME).sum() + 1
     args = ["evaluate", "--run", run, "--policies", "sumo,expert", "--batch", batch, "--out", out]
+    args += ["--workers", 0]  # evaluated["two"] ran on 2: the workers are no input of the results
     assert main(list(map(str, args))) == 0
     assert f"rerun of {out}: {episodes} episodes reused, 0 re-run" in capsys.readouterr().out
     assert main([*map(str, args), "--full"]) == 0

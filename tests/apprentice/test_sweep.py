@@ -18,6 +18,7 @@ from apprentice.sweep.grid import load_sweep, toml_text
 from sumo_net import DEFAULT_SCENARIO
 from tests.apprentice.test_pipeline import TINY
 from tests.conftest import ROOT
+from tests.helpers import apprentice_here
 from tests.reliability.helpers import apprentice, assert_bad_input
 
 BATCH = f"""name = "two"
@@ -69,7 +70,7 @@ def test_the_grid_becomes_checked_trial_configs(tmp_path):
 def test_bad_sweep_files_are_one_line_and_write_nothing(tmp_path, text, names):
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    result = apprentice("sweep", path, "--out", tmp_path / "out", cwd=tmp_path)
+    result = apprentice_here("sweep", path, "--out", tmp_path / "out", cwd=tmp_path)
     assert_bad_input(result, str(path), *names)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
 

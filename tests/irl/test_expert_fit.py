@@ -7,7 +7,7 @@ from irl.expert_fit import fit_expert, stop_check
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import NAMES, features_from_observations, single_state_features
 from sumo_net import RolloutPool
-from tests.helpers import make_set, run_apprentice
+from tests.helpers import apprentice_here, make_set, run_apprentice
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +63,8 @@ def test_policy_save_load_round_trip(demos, tmp_path):
 
 def test_irl_policy_command(demos, tmp_path):
     demos.save(tmp_path / "demos.csv")
-    result = run_apprentice(
-        "irl", "policy", "--demos", tmp_path / "demos.csv", "--out", tmp_path / "p.npz"
+    result = apprentice_here(
+        "irl", "policy", "--demos", tmp_path / "demos.csv", "--out", tmp_path / "p.npz", "--workers", 0
     )
     assert result.returncode == 0, result.stderr
     assert "R²" in result.stdout and "the check passes" in result.stdout
@@ -81,7 +81,7 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
     demos.save(tmp_path / "demos.csv")
     out = tmp_path / "girl.json"
     args = ["irl", "fit", "--demos", tmp_path / "demos.csv", "--features", features, "--bootstrap", "20"]
-    result = run_apprentice(*args, "--out", out)
+    result = apprentice_here(*args, "--out", out, "--workers", 0)
     assert result.returncode == 0, result.stderr
     girl = json.loads(out.read_text())
     weights = np.array(list(girl["weights"].values()))
@@ -96,7 +96,7 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
 def test_full_bootstrap_of_rollout_gradients_is_refused_in_one_line(demos, tmp_path):
     demos.save(tmp_path / "demos.csv")
     args = ["irl", "fit", "--demos", tmp_path / "demos.csv", "--source", "rollouts"]
-    result = run_apprentice(*args, "--bootstrap-mode", "full", "--out", tmp_path / "girl.json")
+    result = apprentice_here(*args, "--bootstrap-mode", "full", "--out", tmp_path / "girl.json")
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "--source demos" in result.stderr and not (tmp_path / "girl.json").exists()
 

@@ -12,7 +12,8 @@ import pytest
 from irl.policy import LinearGaussianPolicy
 from sumo_net import Dynamics, StopSignEnv
 from sumo_net.errors import InputError
-from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
+from tests.helpers import apprentice_here as apprentice
+from tests.reliability.helpers import assert_bad_input, snapshot
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +79,8 @@ def expert(tmp_path_factory):
     """Demonstrations and a good linear policy file (not fitted: only its parameters matter here)."""
     folder = tmp_path_factory.mktemp("expert")
     demos, policy = folder / "d.csv", folder / "expert.npz"
-    result = apprentice("demos", "generate", "--episodes", 4, "--bad", 0, "--out", demos)
+    args = ["--episodes", 4, "--bad", 0, "--workers", 0, "--out", demos]
+    result = apprentice("demos", "generate", *args)
     assert result.returncode == 0, result.stderr
     LinearGaussianPolicy(np.linspace(-0.1, 0.1, 9), 0.1).save(policy)
     return demos, policy

@@ -12,6 +12,7 @@ import pytest
 
 from irl.demos.dataset import sidecar_path
 from sumo_net import DEFAULT_SCENARIO
+from tests.helpers import apprentice_here
 from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
 
 
@@ -23,7 +24,7 @@ def recorded(tmp_path_factory) -> tuple[Path, Path]:
     shutil.copytree(DEFAULT_SCENARIO, road)
     demos = folder / "demos.csv"
     args = ["--episodes", 3, "--bad", 0, "--workers", 0, "--scenario", road, "--out", demos]
-    result = apprentice("demos", "generate", *args)
+    result = apprentice_here("demos", "generate", *args)
     assert result.returncode == 0, result.stderr
     return folder, demos
 
@@ -66,7 +67,8 @@ def test_unusable_demonstration_sets_are_refused_in_one_line(recorded, tmp_path,
     change, problem = BROKEN_SETS[kind]
     change(demos)
     before = snapshot(tmp_path)
-    result = apprentice("irl", command, "--demos", demos, "--out", tmp_path / "out.npz", "--workers", 0)
+    out = tmp_path / "out.npz"
+    result = apprentice_here("irl", command, "--demos", demos, "--out", out, "--workers", 0)
     assert_bad_input(result, problem)
     assert snapshot(tmp_path) == before
 

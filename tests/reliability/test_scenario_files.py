@@ -1,5 +1,7 @@
 """Scenario folders (issue 18, faults 2 and 4): hand-edited nets and bad build flags give one line
-naming the file and the problem; `scenario build --force` deletes only a folder that build made."""
+naming the file and the problem; `scenario build --force` deletes only a folder that build made.
+The commands run in this process (`tests.helpers.apprentice_here`; `tests/sumo_net/test_scenario.py`
+starts one as a user does)."""
 
 from __future__ import annotations
 
@@ -11,7 +13,8 @@ import pytest
 
 from sumo_net import DEFAULT_SCENARIO, Scenario, ScenarioError
 from sumo_net.build import BUILD_MARKER
-from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
+from tests.helpers import apprentice_here as apprentice
+from tests.reliability.helpers import assert_bad_input, snapshot
 
 APPROACH_LANE = r'(<lane id="start_to_stop_0" index="0" speed=")16\.6667(" length=")400\.0000"'
 """The default road's approach lane in its net: speed 60 km/h (m/s), length 400 m."""
