@@ -9,6 +9,10 @@ EXTRAS ?= dev,sb3,video,parquet
 INSTALLER ?= uv
 PIP := $(BIN)/pip install --quiet --disable-pip-version-check
 UV := $(or $(shell command -v uv 2>/dev/null),$(BIN)/uv)
+# Python keeps the bytecode it compiles (its default) even where the environment says not to: with
+# PYTHONDONTWRITEBYTECODE set, every new interpreter (each test that starts the `apprentice` command,
+# each worker process) would compile torch, pandas and the project from source again, seconds each.
+unexport PYTHONDONTWRITEBYTECODE
 # Workers of `make test` (pytest-xdist): `auto` is one per core; TEST_JOBS=0 runs in one process.
 TEST_JOBS ?= auto
 
@@ -18,13 +22,10 @@ CONFIG ?= configs/default.toml
 setup: $(VENV)/.installed
 
 # $(call install,ARGS): install ARGS into the venv with the pins, by uv where it can be had, else pip.
-# uv compiles the packages' bytecode only when asked (pip always does): without it every new
-# interpreter compiles torch and pandas from source again (where PYTHONDONTWRITEBYTECODE is set it
-# keeps none), seconds per test that starts the `apprentice` command.
+# pip compiles every installed module's bytecode; uv leaves that to the first import (see above).
 define install
 	if [ "$(INSTALLER)" = uv ] && { [ -x "$(UV)" ] || $(PIP) uv >/dev/null 2>&1; } \
-		&& "$(UV)" pip install --quiet --compile-bytecode --python $(BIN)/python $(PIP_LOCAL) \
-			-c constraints.txt $(1); \
+		&& "$(UV)" pip install --quiet --python $(BIN)/python $(PIP_LOCAL) -c constraints.txt $(1); \
 	then :; else $(PIP) $(PIP_LOCAL) -c constraints.txt $(1); fi
 endef
 

@@ -1,4 +1,5 @@
-"""`apprentice train`: the whole pipeline on a tiny config, stage skipping, and bad configs."""
+"""`apprentice train`: the whole pipeline on a tiny config, stage skipping, and bad configs. The whole
+pipeline runs as a user starts it (a subprocess); the reruns call the CLI in this process."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import shutil
 
 import pytest
 
-from tests.helpers import run_apprentice
+from tests.helpers import apprentice_here, run_apprentice
 
 TINY = """
 [run]
@@ -29,12 +30,16 @@ checkpoint_every = 1
 speeds_kmh = [60.0]
 """
 
+TINY_HERE = TINY.replace('name = "tiny"', 'name = "tiny"\nworkers = 0')
+"""TINY with its rollouts in the command's own process: starting a pool of worker processes costs
+more than these few episodes (the pools have tests of their own)."""
+
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pipeline")
     config = folder / "tiny.toml"
-    config.write_text(TINY)
+    config.write_text(TINY_HERE)
     result = run_apprentice("train", "all", "--config", config, "--run", folder / "run")
     return folder, config, result
 
@@ -62,8 +67,8 @@ def test_ddpg_trains_at_girls_gamma_unless_the_config_sets_one(tiny_run, tmp_pat
     run.mkdir()
     shutil.copy(folder / "run/girl.json", run / "girl.json")
     config = tmp_path / "table1.toml"
-    config.write_text(TINY.replace("[ddpg]\n", "[ddpg]\ngamma = 0.99\n"))
-    table1 = run_apprentice("train", "ddpg", "--config", config, "--run", run)
+    config.write_text(TINY_HERE.replace("[ddpg]\n", "[ddpg]\ngamma = 0.99\n"))
+    table1 = apprentice_here("train", "ddpg", "--config", config, "--run", run)
     assert table1.returncode == 0, table1.stderr[-2000:]
     assert json.loads((run / "ddpg/config.json").read_text())["ddpg"]["gamma"] == 0.99
 
@@ -71,11 +76,11 @@ def test_ddpg_trains_at_girls_gamma_unless_the_config_sets_one(tiny_run, tmp_pat
 def test_rerun_skips_unchanged_stages_and_reruns_changed_ones(tiny_run):
     folder, config, first = tiny_run
     assert first.returncode == 0
-    again = run_apprentice("train", "all", "--config", config, "--run", folder / "run")
+    again = apprentice_here("train", "all", "--config", config, "--run", folder / "run")
     assert again.returncode == 0, again.stderr[-2000:]
     assert again.stdout.count("unchanged, skipped") == 6
-    config.write_text(TINY.replace("max_iterations = 2", "max_iterations = 3"))
-    changed = run_apprentice("train", "all", "--config", config, "--run", folder / "run")
+    config.write_text(TINY_HERE.replace("max_iterations = 2", "max_iterations = 3"))
+    changed = apprentice_here("train", "all", "--config", config, "--run", folder / "run")
     assert changed.returncode == 0, changed.stderr[-2000:]
     assert "[demos] unchanged, skipped" in changed.stdout
     assert "[reinforce] done" in changed.stdout and "[summary] done" in changed.stdout
@@ -88,4 +93,4 @@ def test_bad_config_is_one_line_and_exit_2(tmp_path):
     assert result.returncode == 2 and "learning_rat" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     config.write_text("[demos\nepisodes = 3\n")
-    assert run_apprentice("train", "--config", config, "--run", tmp_path / "run").returncode == 2
+    assert apprentice_here("train", "--config", config, "--run", tmp_path / "run").returncode == 2
