@@ -13,7 +13,9 @@ UV := $(or $(shell command -v uv 2>/dev/null),$(BIN)/uv)
 # PYTHONDONTWRITEBYTECODE set, every new interpreter (each test that starts the `apprentice` command,
 # each worker process) would compile torch, pandas and the project from source again, seconds each.
 unexport PYTHONDONTWRITEBYTECODE
-# Workers of `make test` (pytest-xdist): `auto` is one per core; TEST_JOBS=0 runs in one process.
+# Workers of `make test` (pytest-xdist): `auto` is one per core; TEST_JOBS=0 runs in one process. Each
+# worker is a process (libsumo allows one simulation per process) and takes whole test modules
+# (loadscope), so a module's fixtures are built once, in one worker.
 TEST_JOBS ?= auto
 
 .PHONY: setup train test test-all lint format bench clean report
@@ -38,10 +40,10 @@ train: setup
 	$(BIN)/apprentice train all --config $(CONFIG)
 
 test: setup
-	$(BIN)/pytest -q -n $(TEST_JOBS)
+	$(BIN)/pytest -q -n $(TEST_JOBS) --dist loadscope
 
 test-all: setup
-	$(BIN)/pytest -q -n $(TEST_JOBS) -m ""
+	$(BIN)/pytest -q -n $(TEST_JOBS) --dist loadscope -m ""
 
 lint: setup
 	$(BIN)/ruff check .

@@ -72,7 +72,9 @@ def apprentice_here(*args: object, cwd: Path | None = None) -> subprocess.Comple
 
 
 def make_set(pool: RolloutPool, style: str, episodes: int, bad: int, seed: int = 0) -> DemoSet:
-    """`episodes` SUMO demonstrations of `style` on the shipped road, `bad` of them bad."""
+    """`episodes` SUMO demonstrations of `style` on the shipped road, `bad` of them bad. Give it a
+    `RolloutPool(workers=0)` (episodes in this process) unless the pool is what is tested: a pool of
+    worker processes costs seconds to start, each worker importing the project afresh."""
     plan = plan_episodes(str(DEFAULT_SCENARIO), style, episodes, bad, (25.0, 70.0), seed)
     trajectories = generate(plan, pool, progress=None)
     infos = [

@@ -19,12 +19,14 @@ PAPER_REWARD = Reward(np.array(PAPER_WEIGHTS), "paper")
 
 @pytest.fixture(scope="module")
 def expert():
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         return fit_expert(make_set(pool, "normal", episodes=60, bad=12, seed=2), "good").policy
 
 
 def short(**changes) -> ReinforceConfig:
-    return ReinforceConfig(**{"episodes_per_iteration": 10, "max_iterations": 4, **changes})
+    """A few iterations, rolled out in this process (the pools have tests of their own)."""
+    settings = {"episodes_per_iteration": 10, "max_iterations": 4, "workers": 0}
+    return ReinforceConfig(**(settings | changes))
 
 
 def logs_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
@@ -77,7 +79,7 @@ def test_trained_policy_succeeds_from_every_start(expert, tmp_path):
         ReinforceConfig(), PAPER_REWARD, expert, tmp_path / "full", progress=False
     )
     cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate((30, 50, 60, 70))]
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         verdicts = [success(t) for t in pool.run(policy.greedy(), cases)]
     assert all(v.success for v in verdicts), verdicts
 
@@ -87,7 +89,7 @@ def test_reinforce_from_an_mlp_expert_moves_its_last_layer_only(tmp_path):
     from irl.mlp_policy import MLPGaussianPolicy
     from irl.policy_io import ExpertClass, load_gaussian_policy
 
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         demos = make_set(pool, "normal", episodes=20, bad=0, seed=2)
     expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp", hidden=(8,))).policy
     policy, log = train_reinforce(short(), PAPER_REWARD, expert, tmp_path / "whole", progress=False)

@@ -60,7 +60,7 @@ def test_the_full_set_gives_an_expert_that_passes_and_generalises(hand_road, tmp
     assert expert.passes, expert.check
     cases = [Case(initial_speed=kmh * KMH, seed=i, scenario=str(hand_road.folder))
              for i, kmh in enumerate((20.0, 55.0, 80.0))]  # fmt: skip
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         trajectories = pool.run(expert.policy.greedy(), cases)
     verdicts = [success(t) for t in trajectories]
     assert all(v.success for v in verdicts), [v.as_dict() for v in verdicts]

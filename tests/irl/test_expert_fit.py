@@ -12,7 +12,7 @@ from tests.helpers import apprentice_here, make_set, run_apprentice
 
 @pytest.fixture(scope="module")
 def demos():
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         return make_set(pool, "normal", episodes=150, bad=30, seed=0)
 
 
@@ -45,7 +45,7 @@ def test_the_features_read_the_road_ahead():
 def test_policy_fitted_on_good_episodes_passes_the_stop_check(demos):
     fit = fit_expert(demos, "good")
     assert fit.r2 > 0.9 and 0 < fit.policy.sigma < 0.1
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         table = stop_check(fit.policy, pool)
         table_all = stop_check(fit_expert(demos, "all").policy, pool)
     assert list(table["start_kmh"]) == [30.0, 45.0, 60.0, 70.0]
@@ -107,7 +107,7 @@ def test_girl_from_rollouts_of_the_expert(demos):
 
     policy = fit_expert(demos, "good").policy
     small = demos.select(np.arange(demos.n_episodes) < 20)
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         inputs = girl_inputs(small, policy, "smooth", "rollouts", pool=pool)
     assert inputs.scores.shape[:2] == inputs.mask.shape and inputs.scores.shape[0] == 20
     speeds = small.episode_table()["initial_speed"]

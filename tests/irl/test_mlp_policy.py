@@ -162,7 +162,7 @@ def test_fit_rejects_what_it_cannot_fit():
 
 @pytest.fixture(scope="module")
 def demos():
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         return make_set(pool, "normal", episodes=30, bad=0, seed=0)
 
 
@@ -173,7 +173,7 @@ def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos):
     assert fit.policy.info["policy_class"] == "mlp" and fit.policy.info["steps"] > 0
     again = fit_expert(demos, "good", policy_class=MLP).policy
     np.testing.assert_array_equal(again.theta, fit.policy.theta)
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         table = stop_check(fit.policy, pool)
     assert table["success"].all(), table
 

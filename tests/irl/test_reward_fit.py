@@ -51,7 +51,7 @@ def test_the_summary_carries_the_scale_free_residual_and_warns_for_unpinned_weig
 
 
 def test_the_full_bootstrap_refits_the_expert_on_each_resample_of_real_demonstrations():
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         demos = make_set(pool, "normal", episodes=20, bad=4, seed=3)
     bounds = bootstrap_refit(demos, "smooth", n_bootstrap=3, seed=0)
     assert bounds.shape == (3, 2)

@@ -94,7 +94,7 @@ def assert_equal_episodes(vector, single) -> None:
             np.testing.assert_array_equal(a, b, err_msg=f"ego {i} episode {episode}")
 
 
-@pytest.mark.parametrize("n", [1, 7, 64])
+@pytest.mark.parametrize("n", [1, 7, pytest.param(64, marks=pytest.mark.slow)])  # 64: the bench's N
 @pytest.mark.parametrize("road", ["default", "limit_drop"])
 def test_every_ego_drives_as_the_single_env(n, road, limit_drop_scenario):
     scenario = DEFAULT_SCENARIO if road == "default" else limit_drop_scenario.folder

@@ -15,7 +15,7 @@ STYLES = ("normal", "aggressive", "conservative")
 
 @pytest.fixture(scope="module")
 def sets() -> dict[str, DemoSet]:
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         return {style: make_set(pool, style, episodes=18, bad=6, seed=1) for style in STYLES}
 
 
