@@ -14,7 +14,7 @@ from irl.demos.dataset import DemoError, DemoSet, append, check_recorded_scenari
 from irl.demos.generate import DemoSpec, generate_demos
 from irl.girl_inputs import rollout_cases
 from sumo_net import DEFAULT_SCENARIO, Scenario
-from tests.helpers import run_apprentice
+from tests.helpers import apprentice_here, run_apprentice
 
 SMALL_RUN = """
 [run]
@@ -155,7 +155,7 @@ def test_a_missing_road_or_a_malformed_family_is_one_line_and_exit_2(scenario, e
     bad_family.write_text("approach_m = [120,")
     config = tmp_path / "run.toml"
     config.write_text("[scenario]\n" + scenario.format(bad_family=bad_family) + "\n")
-    result = run_apprentice("train", "all", "--config", config, "--run", tmp_path / "run")
+    result = apprentice_here("train", "all", "--config", config, "--run", tmp_path / "run")
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and expected in result.stderr, result.stderr
     assert not (tmp_path / "run").exists()

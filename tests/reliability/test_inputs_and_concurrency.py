@@ -62,29 +62,33 @@ def small_set(tmp_path_factory) -> DemoSet:
     return generate_demos(DemoSpec(episodes=3, bad=0), 0, out, ["test"]).demos
 
 
-def _append_many(path: str, demos: DemoSet, times: int, start: multiprocessing.Event) -> None:
-    start.wait()
-    for _ in range(times):
-        append(path, demos)
+def _append_many(paths: list[str], demos: DemoSet, times: int, together) -> None:
+    """Append `demos` `times` times to each of `paths` in turn, each file started at once with the
+    other writer (`together`: a barrier of the two)."""
+    for path in paths:
+        together.wait(timeout=120)  # a writer gone: the other fails rather than waits
+        for _ in range(times):
+            append(path, demos)
 
 
 @pytest.mark.parametrize(
     "trials", [3, pytest.param(20, marks=pytest.mark.slow)], ids=["3 trials", "20 trials"]
 )
 def test_concurrent_appends_keep_every_episode(small_set, tmp_path, trials):
+    """Two writer processes append to the same set, a new set each trial (the same two processes:
+    each start costs seconds of imports)."""
     context = multiprocessing.get_context("spawn")
-    for trial in range(trials):
-        path = tmp_path / f"set{trial}.csv"
-        start = context.Event()
-        writers = [
-            context.Process(target=_append_many, args=(str(path), small_set, 3, start)) for _ in range(2)
-        ]
-        for writer in writers:
-            writer.start()
-        start.set()
-        for writer in writers:
-            writer.join(timeout=120)
-            assert writer.exitcode == 0
+    paths = [str(tmp_path / f"set{trial}.csv") for trial in range(trials)]
+    together = context.Barrier(2)
+    writers = [
+        context.Process(target=_append_many, args=(paths, small_set, 3, together)) for _ in range(2)
+    ]
+    for writer in writers:
+        writer.start()
+    for writer in writers:
+        writer.join(timeout=120 * trials)
+        assert writer.exitcode == 0
+    for path in paths:
         loaded = DemoSet.load(path)
         assert loaded.n_episodes == 2 * 3 * small_set.n_episodes
         assert len(json.loads(sidecar_path(path).read_text())["commands"]) == 6

@@ -24,8 +24,8 @@ from sumo_net.build import BUILD_MARKER
 from sumo_net.family_folder import FAMILY_MARKER
 from sumo_net.files import PARTIAL_SUFFIX
 from tests.conftest import ROOT
-from tests.helpers import SMALL_FAMILY
-from tests.reliability.helpers import HANG_LIMIT_S, apprentice
+from tests.helpers import SMALL_FAMILY, apprentice_here
+from tests.reliability.helpers import HANG_LIMIT_S
 from tests.reliability.test_kill_resume import SMALL
 
 MOUNT = {"ENOSPC": "size=16k", "EROFS": "ro"}
@@ -116,7 +116,7 @@ def assert_os_error(result: subprocess.CompletedProcess, fault: str, path: Path)
 @pytest.fixture(scope="module")
 def evaluated(run, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("evaluation")
-    args = ["evaluate", "--run", run, "--policies", "sumo", "--out", out, "--workers", 1]
+    args = ["evaluate", "--run", run, "--policies", "sumo", "--out", out, "--workers", 0]
     assert main(list(map(str, args))) == 0
     return out
 
@@ -125,13 +125,13 @@ def _command(name: str, out: Path, tmp_path: Path, request: pytest.FixtureReques
     """The command line of `name` writing to `out`."""
     if name == "train all":
         config = tmp_path / "small.toml"
-        config.write_text("[run]\nworkers = 1\n" + SMALL)
+        config.write_text("[run]\nworkers = 0\n" + SMALL)
         return ["train", "all", "--config", config, "--run", out]
     if name == "demos generate":
-        return ["demos", "generate", "--episodes", 4, "--bad", 0, "--workers", 1, "--out", out / "d.csv"]
+        return ["demos", "generate", "--episodes", 4, "--bad", 0, "--workers", 0, "--out", out / "d.csv"]
     if name == "evaluate":
         run_folder = request.getfixturevalue("run")
-        return ["evaluate", "--run", run_folder, "--policies", "sumo", "--workers", 1, "--out", out]
+        return ["evaluate", "--run", run_folder, "--policies", "sumo", "--workers", 0, "--out", out]
     if name == "report":
         run_folder, evaluation = request.getfixturevalue("run"), request.getfixturevalue("evaluated")
         return ["report", "--run", run_folder, "--evaluation", evaluation, "--out", out]
@@ -181,6 +181,6 @@ def test_an_os_error_is_one_line_and_nothing_is_marked_done(name, fault, tmp_pat
     if fault in MOUNT:
         result, left = apprentice_on_mount(fault, folder, *args)
         assert not [f for f in left if f.endswith(PARTIAL_SUFFIX) or Path(f).name in DONE_MARKERS]
-    else:
-        result = apprentice(*args, cwd=tmp_path)
+    else:  # no mount namespace needed: the command runs in this process
+        result = apprentice_here(*args, cwd=tmp_path)
     assert_os_error(result, fault, folder)

@@ -1,10 +1,11 @@
-"""`apprentice demos generate|show` from the command line, reproducible."""
+"""`apprentice demos generate|show` from the command line, reproducible: the first command as a user
+starts it, the others in this process."""
 
 from __future__ import annotations
 
 import shutil
 
-from tests.helpers import run_apprentice
+from tests.helpers import apprentice_here, run_apprentice
 
 
 def test_generate_and_show_from_the_command_line(tmp_path):
@@ -13,10 +14,10 @@ def test_generate_and_show_from_the_command_line(tmp_path):
     result = run_apprentice("demos", "generate", *flags, "--out", out)
     assert result.returncode == 0, result.stderr
     assert "pedal clipping rate" in result.stdout
-    shown = run_apprentice("demos", "show", out, "--plot", tmp_path / "demos.png")
+    shown = apprentice_here("demos", "show", out, "--plot", tmp_path / "demos.png")
     assert shown.returncode == 0, shown.stderr
     assert "aggressive" in shown.stdout and (tmp_path / "demos.png").stat().st_size > 10_000
-    again = run_apprentice("demos", "generate", *flags, "--out", tmp_path / "again.csv")
+    again = apprentice_here("demos", "generate", *flags, "--out", tmp_path / "again.csv")
     assert again.returncode == 0
     assert (tmp_path / "again.csv").read_text() == out.read_text()
     shutil.rmtree(tmp_path / "run")

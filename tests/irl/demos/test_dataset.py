@@ -9,7 +9,7 @@ import pytest
 
 from irl.demos.dataset import DemoSet, append
 from sumo_net import DEFAULT_SCENARIO, Scenario
-from tests.helpers import run_apprentice
+from tests.helpers import apprentice_here
 
 
 def test_save_load_round_trip_is_exact(sets, tmp_path):
@@ -79,7 +79,7 @@ BROKEN = {
 def test_broken_files_give_one_line_and_exit_2(sets, tmp_path, kind):
     edit, message = BROKEN[kind]
     path = _broken(tmp_path, sets, edit)
-    result = run_apprentice("demos", "show", path)
+    result = apprentice_here("demos", "show", path)
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
