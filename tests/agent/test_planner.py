@@ -24,7 +24,7 @@ def planned():
 
 @pytest.fixture(scope="module")
 def episodes(planned):
-    with RolloutPool(workers=1) as pool:
+    with RolloutPool(workers=0) as pool:
         cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate((30, 60))]
         return pool.run(planned, cases), pool.run(_constant_brake, cases)
 

@@ -166,8 +166,14 @@ def demos():
         return make_set(pool, "normal", episodes=30, bad=0, seed=0)
 
 
-def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos):
-    fit = fit_expert(demos, "good", policy_class=MLP)
+@pytest.fixture(scope="module")
+def mlp_fit(demos):
+    """The MLP expert fitted on `demos` (seconds of Adam steps: fitted once for the module)."""
+    return fit_expert(demos, "good", policy_class=MLP)
+
+
+def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos, mlp_fit):
+    fit = mlp_fit
     assert isinstance(fit.policy, MLPGaussianPolicy)
     assert fit.r2 > 0.95 and 0 < fit.policy.sigma < 0.1
     assert fit.policy.info["policy_class"] == "mlp" and fit.policy.info["steps"] > 0
@@ -178,12 +184,12 @@ def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos):
     assert table["success"].all(), table
 
 
-def test_girl_on_the_mlp_expert_uses_its_last_layer_scores(demos):
+def test_girl_on_the_mlp_expert_uses_its_last_layer_scores(demos, mlp_fit):
     """GIRL's Jacobian over the last layer: scores (N, T, h + 1); ω on the simplex."""
     from irl.girl_inputs import girl_inputs
     from irl.reward_fit import fit_girl
 
-    policy = fit_expert(demos, "good", policy_class=MLP).policy
+    policy = mlp_fit.policy
     inputs = girl_inputs(demos, policy, "smooth", "demos")
     assert inputs.scores.shape[::2] == (demos.n_episodes, 17)
     result = fit_girl(inputs)

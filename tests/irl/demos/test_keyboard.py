@@ -22,7 +22,7 @@ from irl.demos.keyboard import Command, KeyboardPedal, check_appendable, split_k
 from sumo_net.env import DEFAULT_SCENARIO, STATE_FIELDS
 from sumo_net.errors import InputError
 from sumo_net.trajectory import Trajectory
-from tests.helpers import ROOT
+from tests.helpers import ROOT, apprentice_here
 
 DRIVE = ("-m", "apprentice.cli.main", "drive")
 TIMEOUT = 20.0
@@ -290,10 +290,13 @@ def test_an_output_of_another_scenario_fails_before_driving(tmp_path):
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(flags, message, tmp_path):
-    result = subprocess.run(
-        [sys.executable, *DRIVE, *flags],
-        stdin=subprocess.DEVNULL, capture_output=True, text=True, cwd=tmp_path,
-        env=dict(os.environ, PYTHONPATH=str(ROOT)), check=False, timeout=TIMEOUT,
-    )  # fmt: skip
+    if flags:  # a bad flag: refused in this process as in a command's
+        result = apprentice_here("drive", *flags, cwd=tmp_path)
+    else:  # the command started without a terminal, as a user (or CI) might
+        result = subprocess.run(
+            [sys.executable, *DRIVE, *flags],
+            stdin=subprocess.DEVNULL, capture_output=True, text=True, cwd=tmp_path,
+            env=dict(os.environ, PYTHONPATH=str(ROOT)), check=False, timeout=TIMEOUT,
+        )  # fmt: skip
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and message in result.stderr, result.stderr
