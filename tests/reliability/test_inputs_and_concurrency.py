@@ -78,11 +78,10 @@ def test_concurrent_appends_keep_every_episode(small_set, tmp_path, trials):
     """Two writer processes append to the same set, a new set each trial (the same two processes:
     each start costs seconds of imports)."""
     context = multiprocessing.get_context("spawn")
-    paths = [str(tmp_path / f"set{trial}.csv") for trial in range(trials)]
+    paths = [tmp_path / f"set{trial}.csv" for trial in range(trials)]
     together = context.Barrier(2)
-    writers = [
-        context.Process(target=_append_many, args=(paths, small_set, 3, together)) for _ in range(2)
-    ]
+    args = (list(map(str, paths)), small_set, 3, together)
+    writers = [context.Process(target=_append_many, args=args) for _ in range(2)]
     for writer in writers:
         writer.start()
     for writer in writers:
