@@ -172,16 +172,20 @@ def mlp_fit(demos):
     return fit_expert(demos, "good", policy_class=MLP)
 
 
-def test_mlp_expert_fits_sumo_demos_repeatably_and_passes_the_stop_check(demos, mlp_fit):
+def test_mlp_expert_fits_sumo_demos_and_passes_the_stop_check(mlp_fit):
     fit = mlp_fit
     assert isinstance(fit.policy, MLPGaussianPolicy)
     assert fit.r2 > 0.95 and 0 < fit.policy.sigma < 0.1
     assert fit.policy.info["policy_class"] == "mlp" and fit.policy.info["steps"] > 0
-    again = fit_expert(demos, "good", policy_class=MLP).policy
-    np.testing.assert_array_equal(again.theta, fit.policy.theta)
     with RolloutPool(workers=0) as pool:
         table = stop_check(fit.policy, pool)
     assert table["success"].all(), table
+
+
+@pytest.mark.slow  # a second fit of seconds; make test keeps the fit's checks above
+def test_mlp_expert_fits_sumo_demos_repeatably(demos, mlp_fit):
+    again = fit_expert(demos, "good", policy_class=MLP).policy
+    np.testing.assert_array_equal(again.theta, mlp_fit.policy.theta)
 
 
 def test_girl_on_the_mlp_expert_uses_its_last_layer_scores(demos, mlp_fit):

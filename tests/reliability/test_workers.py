@@ -132,6 +132,18 @@ FAULTS = {
 }
 
 
+@pytest.fixture(scope="module")
+def pool_faults() -> dict[str, dict]:
+    """What `RolloutPool.map` raised for each kind of fault in `FAULTS`, one pool after another in
+    one guarded process (a hang fails them, its process group killed; one start of the project's
+    imports rather than three)."""
+    code = "from tests.reliability.test_workers import FAULTS, faulty_pool\n"
+    code += "for kind in FAULTS:\n    faulty_pool(kind)"
+    result = run_guarded(["-c", code], cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    return dict(zip(FAULTS, map(json.loads, result.stdout.splitlines()), strict=True))
+
+
 @pytest.mark.parametrize("kind", [*FAULTS, "scenario error at the CLI"])
 def test_worker_exceptions_surface_never_hang(kind, request):
     if kind == "scenario error at the CLI":  # the issue's reproduction: it used to hang forever
@@ -141,10 +153,7 @@ def test_worker_exceptions_surface_never_hang(kind, request):
         assert_bad_input(result, "nowhere", "no such file or folder")
         assert not out.exists()
         return
-    code = f"from tests.reliability.test_workers import faulty_pool; faulty_pool({kind!r})"
-    result = run_guarded(["-c", code], cwd=ROOT)
-    assert result.returncode == 0, result.stderr
-    report = json.loads(result.stdout)
+    report = request.getfixturevalue("pool_faults")[kind]
     error_type, message = FAULTS[kind]
     assert report["type"] == error_type and message in report["message"], report
     if kind != "killed worker":

@@ -51,8 +51,9 @@ def assert_one_lost(results: list, reference: list[int]) -> None:
 
 @pytest.fixture(scope="module")
 def local_steps() -> list[int]:
-    """Every case's episode length on the local pool (the killed case's too: its real length)."""
-    with RolloutPool(2) as pool:
+    """Every case's episode length (the killed case's too: its real length), run in this process:
+    a pool gives the same (`tests/sumo_net/test_rollout.py`)."""
+    with RolloutPool(0) as pool:
         return pool.map(_steps, CASES)
 
 
