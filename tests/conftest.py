@@ -9,6 +9,11 @@ share them rather than each building or training its own; treat them as read-onl
   fixed weights); `batch`: a tiny evaluation batch of two roads for it.
 Per test module: `env`, one live `StopSignEnv` (libsumo allows one simulation per process, and a
 module's tests run in one worker).
+
+Cheap by default: call the CLI in the test's process (`tests.helpers.apprentice_here`) unless the test
+is about the command's process (signals, exit codes at a kill, its workers: `run_apprentice`), and roll
+out in this process (`RolloutPool(workers=0)`, `workers = 0`, `--workers 0`) unless the pool is tested:
+each new interpreter costs seconds of imports. Long end-to-end checks: `@pytest.mark.slow`.
 """
 
 from __future__ import annotations
