@@ -61,6 +61,7 @@ def _steps(env: StopSignEnv, case: Case) -> int:
     return len(run_episode(env, case, StopController(env.dynamics)))
 
 
+@pytest.mark.slow  # a killed worker, in make test: tests/apprentice/test_evaluation.py, test_workers.py
 def test_local_pool_fails_only_the_killed_case(local_steps):
     with RolloutPool(2) as pool:
         assert_one_lost(pool.map(steps_or_die, CASES, on_lost=lost), local_steps)
