@@ -13,7 +13,7 @@ from apprentice.evaluation.headline import headline_table
 from apprentice.evaluation.resolve import load_run, resolve_policies
 from apprentice.evaluation.results import load_metrics
 from apprentice.report.build import write_report
-from irl.reward_features import DEFAULT_CONFIG, FEATURE_NAMES, PAPER_WEIGHTS
+from irl.reward_features import DEFAULT_CONFIG, PAPER_WEIGHTS, terms_of
 
 SHORT_ROAD = """
 name = "short"
@@ -32,7 +32,7 @@ def girl_run(tmp_path_factory):
     its policies are SUMO's driver and the optimum."""
     folder = tmp_path_factory.mktemp("girl-run")
     girl = {
-        "weights": dict(zip(FEATURE_NAMES, (0.3, 0.2, 0.5), strict=True)),
+        "weights": dict(zip(terms_of("smooth"), (0.3, 0.2, 0.5), strict=True)),
         "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
         "column_norms": [1.0, 0.5, 0.1],
         "dropped": [],

@@ -7,12 +7,12 @@ from irl.expert_fit import fit_expert, stop_check
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import NAMES, features_from_observations, single_state_features
 from sumo_net import RolloutPool
-from tests.helpers import make_set, run_apprentice
+from tests.helpers import apprentice_here, make_set, run_apprentice
 
 
 @pytest.fixture(scope="module")
 def demos():
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         return make_set(pool, "normal", episodes=150, bad=30, seed=0)
 
 
@@ -45,7 +45,7 @@ def test_the_features_read_the_road_ahead():
 def test_policy_fitted_on_good_episodes_passes_the_stop_check(demos):
     fit = fit_expert(demos, "good")
     assert fit.r2 > 0.9 and 0 < fit.policy.sigma < 0.1
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         table = stop_check(fit.policy, pool)
         table_all = stop_check(fit_expert(demos, "all").policy, pool)
     assert list(table["start_kmh"]) == [30.0, 45.0, 60.0, 70.0]
@@ -63,8 +63,8 @@ def test_policy_save_load_round_trip(demos, tmp_path):
 
 def test_irl_policy_command(demos, tmp_path):
     demos.save(tmp_path / "demos.csv")
-    result = run_apprentice(
-        "irl", "policy", "--demos", tmp_path / "demos.csv", "--out", tmp_path / "p.npz"
+    result = apprentice_here(
+        "irl", "policy", "--demos", tmp_path / "demos.csv", "--out", tmp_path / "p.npz", "--workers", 0
     )
     assert result.returncode == 0, result.stderr
     assert "R²" in result.stdout and "the check passes" in result.stdout
@@ -81,7 +81,7 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
     demos.save(tmp_path / "demos.csv")
     out = tmp_path / "girl.json"
     args = ["irl", "fit", "--demos", tmp_path / "demos.csv", "--features", features, "--bootstrap", "20"]
-    result = run_apprentice(*args, "--out", out)
+    result = apprentice_here(*args, "--out", out, "--workers", 0)
     assert result.returncode == 0, result.stderr
     girl = json.loads(out.read_text())
     weights = np.array(list(girl["weights"].values()))
@@ -96,7 +96,7 @@ def test_girl_on_the_default_set_reports_weights_intervals_and_conditioning(demo
 def test_full_bootstrap_of_rollout_gradients_is_refused_in_one_line(demos, tmp_path):
     demos.save(tmp_path / "demos.csv")
     args = ["irl", "fit", "--demos", tmp_path / "demos.csv", "--source", "rollouts"]
-    result = run_apprentice(*args, "--bootstrap-mode", "full", "--out", tmp_path / "girl.json")
+    result = apprentice_here(*args, "--bootstrap-mode", "full", "--out", tmp_path / "girl.json")
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert "--source demos" in result.stderr and not (tmp_path / "girl.json").exists()
 
@@ -107,7 +107,7 @@ def test_girl_from_rollouts_of_the_expert(demos):
 
     policy = fit_expert(demos, "good").policy
     small = demos.select(np.arange(demos.n_episodes) < 20)
-    with RolloutPool(workers=2) as pool:
+    with RolloutPool(workers=0) as pool:
         inputs = girl_inputs(small, policy, "smooth", "rollouts", pool=pool)
     assert inputs.scores.shape[:2] == inputs.mask.shape and inputs.scores.shape[0] == 20
     speeds = small.episode_table()["initial_speed"]

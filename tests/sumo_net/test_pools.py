@@ -51,8 +51,9 @@ def assert_one_lost(results: list, reference: list[int]) -> None:
 
 @pytest.fixture(scope="module")
 def local_steps() -> list[int]:
-    """Every case's episode length on the local pool (the killed case's too: its real length)."""
-    with RolloutPool(2) as pool:
+    """Every case's episode length (the killed case's too: its real length), run in this process:
+    a pool gives the same (`tests/sumo_net/test_rollout.py`)."""
+    with RolloutPool(0) as pool:
         return pool.map(_steps, CASES)
 
 
@@ -60,6 +61,7 @@ def _steps(env: StopSignEnv, case: Case) -> int:
     return len(run_episode(env, case, StopController(env.dynamics)))
 
 
+@pytest.mark.slow  # a killed worker, in make test: tests/apprentice/test_evaluation.py, test_workers.py
 def test_local_pool_fails_only_the_killed_case(local_steps):
     with RolloutPool(2) as pool:
         assert_one_lost(pool.map(steps_or_die, CASES, on_lost=lost), local_steps)
