@@ -1,6 +1,8 @@
 """REINFORCE from the expert (the paper's section IV-D): the linear-Gaussian policy on φ(s), started at
 θ_E, improved on the reward r = ωᵀϕ(s) with the G(PO)MDP gradient. An MLP expert (`irl.mlp_policy`) is
-improved on its last layer θ = (w, b), its hidden layers held: the same linear machinery on [h(x), 1].
+improved on its last layer θ = (w, b), its hidden layers held (`parameters = "last_layer"`, the same
+linear machinery on [h(x), 1]), or on every weight of the network (`"all"`: per-sample scores by
+`torch.func`, the gradient accumulated episode by episode, `irl.girl_accumulated`).
 
 Per iteration: 50 trajectories of the stochastic policy (σ held fixed) on the rollout workers, the
 policy gradient ∇θ E[Σ_t γ^t r_t] by G(PO)MDP with its variance-minimising baseline — the very
@@ -25,8 +27,11 @@ import numpy as np
 import pandas as pd
 
 from irl.girl import jacobian
-from irl.girl_inputs import episode_rows, pad
+from irl.girl_accumulated import accumulated_jacobian
+from irl.girl_inputs import EpisodeScores, episode_rows, pad
+from irl.mlp_policy import MLPGaussianPolicy
 from irl.policy_io import GaussianPolicy
+from irl.policy_parameters import LAST_LAYER, PolicyParameters
 from irl.reward import Reward
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, write_csv, write_json
@@ -89,6 +94,9 @@ class ReinforceConfig:
     scenario: str | tuple[str, ...] | None = None
     """Training road (None: the shipped default), or several: episode i of an iteration drives road
     i mod (roads), so each iteration (and each start of `distinct_starts`) covers every road."""
+    parameters: str = "last_layer"
+    """What an MLP expert's ascent moves: its `last_layer` or `all` its weights
+    (`irl.policy_parameters`); the linear class has the one θ."""
     seed: int = 0
     workers: int = 2
 
@@ -96,6 +104,7 @@ class ReinforceConfig:
         if self.scenario is not None and not isinstance(self.scenario, str):
             object.__setattr__(self, "scenario", tuple(str(road) for road in self.scenario))
         self._check_ranges()
+        PolicyParameters(self.parameters)
         if self.distinct_starts == 0:
             return
         repeats, rest = divmod(self.episodes_per_iteration, max(self.distinct_starts, 1))
@@ -169,16 +178,18 @@ def policy_gradient(
     reward: Reward,
     gamma: float,
     groups: np.ndarray | None = None,
+    parameters: PolicyParameters = LAST_LAYER,
 ) -> np.ndarray:
-    """∇θ E[Σ_t γ^t r_t] (d,) by G(PO)MDP with its optimal baseline: `irl.girl.jacobian` on r = ωᵀϕ.
+    """∇θ E[Σ_t γ^t r_t] (d,) by G(PO)MDP with its optimal baseline: `irl.girl.jacobian` on r = ωᵀϕ,
+    θ the policy's `parameters` (an MLP's every weight: accumulated per episode, the same estimate).
 
     `groups` (N,): episodes with equal labels (the same start) share a baseline."""
-    scores, rewards = [], []
-    for trajectory in trajectories:
-        scores.append(policy.scores(episode_rows(trajectory)))
-        rewards.append(reward.rewards(trajectory, gamma)[:, None])
-    padded_scores, mask = pad(scores)
-    padded_rewards, _ = pad(rewards)
+    rows = [episode_rows(trajectory) for trajectory in trajectories]
+    padded_rewards, mask = pad([reward.rewards(t, gamma)[:, None] for t in trajectories])
+    if parameters.which == "all" and isinstance(policy, MLPGaussianPolicy):
+        scores = EpisodeScores(policy, tuple(rows), parameters)
+        return accumulated_jacobian(scores, padded_rewards, gamma, mask, groups=groups)[:, 0]
+    padded_scores, _ = pad([parameters.scores(policy, row) for row in rows])
     return jacobian(padded_scores, padded_rewards, gamma, mask=mask, groups=groups)[:, 0]
 
 
@@ -211,10 +222,11 @@ def train_reinforce(
     out.mkdir(parents=True, exist_ok=True)
     state_file = out / "reinforce_state.npz"
     policy = replace(expert, sigma=config.sigma, deterministic=False, info={"init": "theta_E"})
-    adam = Adam(len(policy.theta), config.learning_rate)
+    moved = PolicyParameters(config.parameters)
+    adam = Adam(len(moved.of(policy)), config.learning_rate)
     log: list[dict] = []
     if resume and state_file.exists():
-        policy, log = _load_checkpoint(state_file, policy, adam)
+        policy, log = _load_checkpoint(state_file, policy, adam, moved)
     write_json(out / "config.json", {"reinforce": asdict(config), "reward": reward.as_dict()})
     bar = progress_bar(config.max_iterations, "REINFORCE", "it", disable=not progress, initial=len(log))
     with make_pool(config.workers) as pool:
@@ -222,9 +234,9 @@ def train_reinforce(
             config.stop_when_converged and _converged(log, config)
         ):
             row, gradient = _iteration(pool, policy, reward, config, len(log))
-            policy = policy.with_theta(policy.theta + adam.step(gradient))
+            policy = moved.set(policy, moved.of(policy) + adam.step(gradient))
             log.append(row)
-            _checkpoint(state_file, policy, adam, log)
+            _checkpoint(state_file, moved.of(policy), adam, log)
             bar.update(1)
             bar.set_postfix(
                 ret=f"{row['mean_return']:.2f}",
@@ -251,7 +263,8 @@ def _iteration(
     cases = config.cases(iteration)
     trajectories = pool.run(policy, cases)
     groups = config.baseline_groups(cases)
-    gradient = policy_gradient(trajectories, policy, reward, config.gamma, groups)
+    moved = PolicyParameters(config.parameters)
+    gradient = policy_gradient(trajectories, policy, reward, config.gamma, groups, moved)
     feature_returns = np.mean([reward.feature_returns(t, config.gamma) for t in trajectories], axis=0)
     row = {
         "iteration": iteration,
@@ -286,14 +299,16 @@ def _trained_policy(
 
 
 def _load_checkpoint(
-    path: Path, policy: GaussianPolicy, adam: Adam
+    path: Path, policy: GaussianPolicy, adam: Adam, moved: PolicyParameters
 ) -> tuple[GaussianPolicy, list[dict]]:
-    """`policy` at the checkpoint's θ, and its log; Adam's state is restored in place."""
+    """`policy` with its `moved` parameters at the checkpoint's θ, and its log; Adam's state is
+    restored in place."""
     with np.load(path, allow_pickle=False) as state:
         adam.m, adam.v, adam.t = state["m"], state["v"], int(state["t"])
-        return policy.with_theta(state["theta"]), json.loads(str(state["log"]))
+        return moved.set(policy, state["theta"]), json.loads(str(state["log"]))
 
 
-def _checkpoint(path: Path, policy: GaussianPolicy, adam: Adam, log: list[dict]) -> None:
-    arrays = {"theta": policy.theta, "m": adam.m, "v": adam.v, "t": adam.t, "log": json.dumps(log)}
+def _checkpoint(path: Path, theta: np.ndarray, adam: Adam, log: list[dict]) -> None:
+    """θ (the moved parameters), Adam's state and the log, written atomically."""
+    arrays = {"theta": theta, "m": adam.m, "v": adam.v, "t": adam.t, "log": json.dumps(log)}
     atomic_write(path, lambda f: np.savez(f, **arrays), binary=True)

@@ -49,6 +49,7 @@ measure how well the remaining weights are pinned down.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -171,25 +172,48 @@ def recover(
     credit, gain = _credit_and_gain(step_scores, rewards, estimator)
     labels = _group_labels(groups, len(credit))
     jac = _likelihood_ratio(credit, gain, baseline, labels)
-    norms = np.linalg.norm(jac, axis=0)
-    largest = float(norms.max())
-    if largest == 0.0:
-        raise ValueError("every Jacobian column is zero: the data carry no gradient information")
-    relative = norms / largest
-    kept = relative >= DROP_TOLERANCE
-    weights = _weights(jac, kept)
+    kept = kept_columns(jac)
     intervals = None
     if n_bootstrap > 0:
         intervals = _bootstrap_intervals(credit, gain, labels, baseline, kept, int(n_bootstrap), seed)
+    return result_from_jacobian(jac, kept, intervals)
+
+
+def kept_columns(jac: np.ndarray) -> np.ndarray:
+    """(q,) True for the columns of J (d, q) whose norm is at least ``DROP_TOLERANCE`` of the largest.
+
+    Raises:
+        ValueError: if every column is zero (the data carry no gradient information).
+    """
+    norms = np.linalg.norm(jac, axis=0)
+    if float(norms.max()) == 0.0:
+        raise ValueError("every Jacobian column is zero: the data carry no gradient information")
+    return norms / norms.max() >= DROP_TOLERANCE
+
+
+def result_from_jacobian(
+    jac: np.ndarray, kept: np.ndarray, intervals: np.ndarray | None = None
+) -> GirlResult:
+    """GIRL's weights and diagnostics from an estimated Jacobian (d, q) and its kept columns (q,)
+    (`kept_columns`); `intervals` (q, 2) from a bootstrap, or None."""
+    norms = np.linalg.norm(jac, axis=0)
+    weights = _weights(jac, kept)
     return GirlResult(
         weights=weights,
         jacobian=jac,
         gradient_norm=float(np.linalg.norm(jac @ weights)),
-        column_norms=relative,
+        column_norms=norms / norms.max(),
         dropped=tuple(int(i) for i in np.flatnonzero(~kept)),
         intervals=intervals,
         **_scale_free_diagnostics(jac, norms, kept),
     )
+
+
+def weight_intervals(jacobians: Iterable[np.ndarray], kept: np.ndarray) -> np.ndarray:
+    """5 %–95 % percentiles (q, 2) of the simplex weights solved on the `kept` columns of each
+    resampled Jacobian (d, q)."""
+    samples = np.array([_weights(jac, kept) for jac in jacobians])
+    return np.percentile(samples, [5.0, 95.0], axis=0).T
 
 
 def _prepared(
@@ -349,9 +373,7 @@ def _bootstrap_intervals(
     """
     rng = np.random.default_rng(seed)
     n_episodes = credit.shape[0]
-    samples = np.empty((n_bootstrap, gain.shape[2]))
-    for b in range(n_bootstrap):
-        index = rng.integers(0, n_episodes, size=n_episodes)
-        jac = _likelihood_ratio(credit[index], gain[index], baseline, labels[index])
-        samples[b] = _weights(jac, kept)
-    return np.percentile(samples, [5.0, 95.0], axis=0).T
+    resamples = (rng.integers(0, n_episodes, size=n_episodes) for _ in range(n_bootstrap))
+    return weight_intervals(
+        (_likelihood_ratio(credit[i], gain[i], baseline, labels[i]) for i in resamples), kept
+    )

@@ -5,6 +5,10 @@ batch setting, valid when they are samples of π_θE), and `rollouts`, fresh epi
 demonstrations' scenario (the on-policy estimate of the same gradient at θ_E) from 5 start speeds
 spread over the demonstrations' initial speeds, with a baseline per start speed (`irl.girl`'s groups).
 GIRL's γ is 0.995, the expert's horizon.
+
+The scores are over the expert's parameter set `parameters` (`irl.policy_parameters`): dense (N, T, d)
+for θ of the linear class or an MLP's last layer, and computed one episode at a time, never all held,
+for every parameter of an MLP (`EpisodeScores`, for `irl.girl_accumulated`).
 """
 
 from __future__ import annotations
@@ -15,7 +19,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from irl.demos.dataset import DemoSet, recorded_roads
+from irl.mlp_policy import MLPGaussianPolicy
 from irl.policy_io import GaussianPolicy
+from irl.policy_parameters import LAST_LAYER, PolicyParameters
 from irl.reward_features import DEFAULT_CONFIG, RewardConfig, episode_features
 from sumo_net.env import STATE_FIELDS
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
@@ -29,12 +35,25 @@ ROLLOUT_STARTS = 5
 """Start speeds of the `rollouts` source, each with its own baseline."""
 
 
+@dataclass(frozen=True, eq=False)
+class EpisodeScores:
+    """Episode n ↦ its (T_n, d) scores over `parameters`, computed when asked
+    (`irl.girl_accumulated`)."""
+
+    policy: GaussianPolicy
+    rows: tuple[dict[str, np.ndarray], ...]
+    parameters: PolicyParameters
+
+    def __call__(self, n: int) -> np.ndarray:
+        return self.parameters.scores(self.policy, self.rows[n])
+
+
 @dataclass(frozen=True)
 class GirlInputs:
-    """`recover`'s arrays: scores (N, T, d), features (N, T, q) with the tail added, mask (N, T), and
-    the episodes' baseline groups (N,) (None: one baseline for all)."""
+    """`recover`'s arrays: scores (N, T, d) or `EpisodeScores`, features (N, T, q) with the tail added,
+    mask (N, T), and the episodes' baseline groups (N,) (None: one baseline for all)."""
 
-    scores: np.ndarray
+    scores: np.ndarray | EpisodeScores
     features: np.ndarray
     mask: np.ndarray
     groups: np.ndarray | None = None
@@ -64,17 +83,18 @@ def inputs_from_episodes(
     feature_set: str,
     config: RewardConfig = DEFAULT_CONFIG,
     gamma: float = GIRL_GAMMA,
+    parameters: PolicyParameters = LAST_LAYER,
 ) -> GirlInputs:
-    """Scores ∇θ log π_θ(pedal | s) (σ fixed) and reward features (+ tail) of each episode, padded.
+    """Scores ∇θ log π_θ(pedal | s) over `parameters` (σ fixed) and reward features (+ tail) of each
+    episode, padded; an MLP's every parameter as `EpisodeScores`.
 
     `episodes`: Trajectories: rollouts, or demonstrations (`DemoSet.trajectories`).
     """
-    scores, features = [], []
-    for episode in episodes:
-        features.append(episode_features(feature_set, episode, gamma, config))
-        scores.append(policy.scores(episode_rows(episode)))
-    padded_scores, mask = pad(scores)
-    padded_features, _ = pad(features)
+    rows = tuple(episode_rows(episode) for episode in episodes)
+    padded_features, mask = pad([episode_features(feature_set, e, gamma, config) for e in episodes])
+    if parameters.which == "all" and isinstance(policy, MLPGaussianPolicy):
+        return GirlInputs(EpisodeScores(policy, rows, parameters), padded_features, mask)
+    padded_scores, _ = pad([parameters.scores(policy, row) for row in rows])
     return GirlInputs(padded_scores, padded_features, mask)
 
 
@@ -103,16 +123,18 @@ def girl_inputs(
     pool: RolloutPool | None = None,
     seed: int = 0,
     episodes: int | None = None,
+    parameters: PolicyParameters = LAST_LAYER,
 ) -> GirlInputs:
     """GIRL's arrays from the demonstrations themselves or from fresh rollouts of the stochastic π_θE
-    (`episodes` of them, see `rollout_cases`)."""
+    (`episodes` of them, see `rollout_cases`), scores over `parameters`."""
     if source == "demos":
-        return inputs_from_episodes(demos.trajectories(), policy, feature_set, config, gamma)
+        trajectories = demos.trajectories()
+        return inputs_from_episodes(trajectories, policy, feature_set, config, gamma, parameters)
     if source != "rollouts":
         raise ValueError(f"source must be one of {SOURCES}")
     if pool is None:
         raise ValueError("the rollouts source needs a RolloutPool")
     cases = rollout_cases(demos, seed, episodes)
     trajectories = pool.run(policy, cases, progress="GIRL rollouts")
-    inputs = inputs_from_episodes(trajectories, policy, feature_set, config, gamma)
+    inputs = inputs_from_episodes(trajectories, policy, feature_set, config, gamma, parameters)
     return replace(inputs, groups=np.array([case.initial_speed for case in cases]))

@@ -5,10 +5,12 @@ not a family of them (bench/expert_ceiling.md). The inputs x(s) are the 9 policy
 observation's speeds and distances brought to order one (`INPUT_NAMES`). The mean is unclipped (the
 recorded pedals are censored at ±1 and fitted by the Tobit likelihood, `irl.mlp_fit`).
 
-GIRL and REINFORCE work on the last layer: μ = wᵀh(x) + b with h the last hidden layer's activations,
-which serve as learned policy features; `theta` is (w, b) and the scores ∇θ log π = (a − μ) [h, 1] / σ²
-are the linear class's with φ replaced by [h, 1]. Acting is numpy (`irl.mlp_forward`): picklable and
-torch-free for rollout workers, and the batch path equals the single one bit for bit.
+GIRL and REINFORCE work on the last layer by default: μ = wᵀh(x) + b with h the last hidden layer's
+activations, which serve as learned policy features; `theta` is (w, b) and the scores
+∇θ log π = (a − μ) [h, 1] / σ² are the linear class's with φ replaced by [h, 1]. Or on every parameter
+(`all_parameters`, `all_scores`: per-sample gradients by `torch.func`, `irl.mlp_scores`). Acting is
+numpy (`irl.mlp_forward`): picklable and torch-free for rollout workers, and the batch path equals the
+single one bit for bit.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from irl.mlp_forward import hidden_batch, mlp_forward, mlp_forward_batch
+from irl.mlp_scores import flat_parameters, full_scores, unflatten
 from irl.policy import gaussian_score
 from irl.policy_features import (
     DEFAULT_CONFIG,
@@ -143,6 +146,22 @@ class MLPGaussianPolicy(FeatureBatching):
         """∇θ log π(pedal | s) over the last layer, σ fixed, for each row (n, h_last + 1)."""
         phi = self.last_layer_features(rows)
         return gaussian_score(phi, np.asarray(rows["pedal"], dtype=np.float64), self.theta, self.sigma)
+
+    @property
+    def all_parameters(self) -> np.ndarray:
+        """(P,) every layer's weights and biases (`irl.mlp_scores.flat_parameters`); the last h_last + 1
+        entries are `theta`."""
+        return flat_parameters(self._layers)
+
+    def with_all_parameters(self, vector: np.ndarray) -> MLPGaussianPolicy:
+        """The policy with every layer set from `vector` (P,)."""
+        layers = unflatten(self._layers, vector)
+        return replace(self, weights=tuple(w for w, _ in layers), biases=tuple(b for _, b in layers))
+
+    def all_scores(self, rows) -> np.ndarray:
+        """∇ log π(pedal | s) over every parameter, σ fixed, for each row (n, P)."""
+        x = inputs_from_rows(rows, self.features)
+        return full_scores(self._layers, x, np.asarray(rows["pedal"], dtype=np.float64), self.sigma)
 
     def save(self, path: str | Path) -> None:
         """Write the layers, σ and the feature constants to a `.npz` (atomically), `info` as JSON."""

@@ -19,8 +19,10 @@ import pandas as pd
 
 from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.girl import ESTIMATORS, GirlResult, recover
+from irl.girl_accumulated import recover_accumulated
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
 from irl.policy_io import LINEAR, ExpertClass, load_gaussian_policy
+from irl.policy_parameters import LAST_LAYER, PARAMETER_SETS, PolicyParameters
 from irl.reward_features import (
     DEFAULT_CONFIG,
     FEATURE_NAMES,
@@ -53,10 +55,18 @@ class GirlSettings:
     bootstrap: int = 100
     seed: int = 0
     bootstrap_mode: str = "fixed"
+    parameters: str = "last_layer"
+    """The expert's parameters the Jacobian is over (`irl.policy_parameters`): an MLP's `last_layer` or
+    `all` of them; one and the same θ for the linear class."""
 
     def __post_init__(self) -> None:
         check_feature_set(self.features)
-        choices = {"source": SOURCES, "estimator": ESTIMATORS, "bootstrap_mode": BOOTSTRAP_MODES}
+        choices = {
+            "source": SOURCES,
+            "estimator": ESTIMATORS,
+            "bootstrap_mode": BOOTSTRAP_MODES,
+            "parameters": PARAMETER_SETS,
+        }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise InputError(
@@ -73,10 +83,13 @@ class GirlSettings:
 def fit_girl(
     inputs: GirlInputs, gamma: float = GIRL_GAMMA, n_bootstrap: int = 0, seed: int = 0, **options
 ) -> GirlResult:
-    """`irl.girl.recover` on the driving arrays, with their baseline groups."""
+    """`irl.girl.recover` on the driving arrays, with their baseline groups; per-episode scores (an
+    MLP's every parameter) by `irl.girl_accumulated.recover_accumulated`."""
     arrays = (inputs.scores, inputs.features, gamma)
-    options = {"groups": inputs.groups, **options}
-    return recover(*arrays, mask=inputs.mask, n_bootstrap=n_bootstrap, seed=seed, **options)
+    options = {"groups": inputs.groups, "n_bootstrap": n_bootstrap, "seed": seed, **options}
+    if isinstance(inputs.scores, np.ndarray):
+        return recover(*arrays, mask=inputs.mask, **options)
+    return recover_accumulated(*arrays, inputs.mask, **options)
 
 
 def bootstrap_refit(
@@ -88,6 +101,7 @@ def bootstrap_refit(
     config: RewardConfig = DEFAULT_CONFIG,
     gamma: float = GIRL_GAMMA,
     policy_class: ExpertClass = LINEAR,
+    parameters: PolicyParameters = LAST_LAYER,
     **options,
 ) -> np.ndarray:
     """5 %–95 % bounds (q, 2) of ω over episode resamples that also refit θ_E on each resample.
@@ -107,10 +121,8 @@ def bootstrap_refit(
         resampled = DemoSet(pd.concat(rows, ignore_index=True), demos.meta)
         policy = fit_expert(resampled, fit_on, policy_class=policy_class).policy
         chosen = [trajectories[i] for i in sample]
-        inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma)
-        weights.append(
-            recover(inputs.scores, inputs.features, gamma, mask=inputs.mask, **options).weights
-        )
+        inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma, parameters)
+        weights.append(fit_girl(inputs, gamma, **options).weights)
     return np.percentile(np.array(weights), [5.0, 95.0], axis=0).T
 
 
@@ -126,8 +138,9 @@ def fit_reward(
     policy = load_gaussian_policy(policy_path) if policy_path else fit_expert(demos).policy
     with make_pool(workers if settings.source == "rollouts" else 0) as pool:
         inputs = girl_inputs(
-            demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed
-        )
+            demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed,
+            parameters=PolicyParameters(settings.parameters),
+        )  # fmt: skip
     start = time.perf_counter()
     result = fit_girl(
         inputs, GIRL_GAMMA, settings.bootstrap, settings.seed, estimator=settings.estimator
@@ -138,6 +151,7 @@ def fit_reward(
         bounds = bootstrap_refit(
             demos, settings.features, fit_on, settings.bootstrap, settings.seed,
             policy_class=ExpertClass.of(policy), estimator=settings.estimator,
+            parameters=PolicyParameters(settings.parameters),
         )  # fmt: skip
         summary["intervals"] = bounds.tolist()
         summary["bootstrap_mode"] = "full: θ_E refitted on each resample"
@@ -167,6 +181,7 @@ def girl_summary(
         "reward_config": DEFAULT_CONFIG.as_dict(),
         "source": settings.source,
         "estimator": settings.estimator,
+        "parameters": settings.parameters,
         "gamma": GIRL_GAMMA,
         "bootstrap": settings.bootstrap,
         "bootstrap_mode": "fixed θ_E",
@@ -199,6 +214,7 @@ def format_girl(summary: dict[str, Any]) -> str:
     """GIRL's weights with intervals, column norms and conditioning, the paper's ω beside them, and
     warnings where the data pin ω only weakly."""
     how = f"{summary['feature_set']} features, {summary['source']} gradients, {summary['estimator']}"
+    how += f", θ: {summary.get('parameters', 'last_layer')}"
     size = f"{summary['episodes']} episodes, {summary['steps']} steps"
     lines = [f"GIRL ({how}, γ {summary['gamma']}): {size}, {summary['seconds']:.2f} s"]
     lines.append(f"  {'feature':8s} {'ω':>7s} {'5 %':>7s} {'95 %':>7s} {'|J col|':>8s} {'paper ω':>8s}")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from apprentice.cli.flag_types import in_range, workers
 from irl.policy_io import POLICY_CLASSES
+from irl.policy_parameters import PARAMETER_SETS
 from irl.reward_features import FEATURE_SETS
 from sumo_net.files import write_json
 from sumo_net.ranges import BOOTSTRAP_RESAMPLES, SEED
@@ -41,8 +42,9 @@ def _fit(args: argparse.Namespace) -> None:
     from irl.reward_fit import GirlSettings, fit_reward, format_girl
 
     settings = GirlSettings(
-        args.features, args.source, args.estimator, args.bootstrap, args.seed, args.bootstrap_mode
-    )
+        args.features, args.source, args.estimator, args.bootstrap, args.seed, args.bootstrap_mode,
+        args.parameters,
+    )  # fmt: skip
     summary = fit_reward(args.demos, args.policy, settings, args.workers)
     write_json(args.out, summary)
     print(format_girl(summary))
@@ -94,6 +96,12 @@ def add_commands(irl_commands) -> None:
         choices=["fixed", "full"],
         default="fixed",
         help="fixed: θ_E held at its fit; full: θ_E refitted on each resample (slower, wider, honest)",
+    )
+    fit.add_argument(
+        "--parameters",
+        choices=list(PARAMETER_SETS),
+        default="last_layer",
+        help="an MLP expert's parameters the Jacobian is over: its last layer or all of them",
     )
     fit.add_argument("--seed", type=in_range(SEED), default=0)
     fit.add_argument("--workers", type=workers(), default=2)

@@ -103,3 +103,29 @@ def test_reinforce_from_an_mlp_expert_moves_its_last_layer_only(tmp_path):
     )
     logs_equal(log, log_resumed)
     np.testing.assert_array_equal(resumed.theta, policy.theta)
+
+
+def test_reinforce_on_the_whole_mlp_moves_every_layer_logs_and_resumes(tmp_path):
+    """`parameters = "all"`: every weight moves, the log has the same columns, a killed run resumes."""
+    from irl.policy_io import ExpertClass, load_gaussian_policy
+
+    with RolloutPool(workers=2) as pool:
+        demos = make_set(pool, "normal", episodes=20, bad=0, seed=2)
+    expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp", hidden=(8, 4))).policy
+    config = short(parameters="all", max_iterations=3)
+    policy, log = train_reinforce(config, PAPER_REWARD, expert, tmp_path / "whole", progress=False)
+    assert len(log) == 3 and {"mean_return", "gradient_norm", "success_rate"} <= set(log.columns)
+    assert policy.all_parameters.shape == (14 * 8 + 8 + 8 * 4 + 4 + 4 + 1,)
+    for moved, start in zip(policy.weights, expert.weights, strict=True):
+        assert not np.array_equal(moved, start)
+    saved = load_gaussian_policy(tmp_path / "whole" / "reinforce_policy.npz")
+    np.testing.assert_array_equal(saved.all_parameters, policy.all_parameters)
+    train_reinforce(short(parameters="all", max_iterations=1), PAPER_REWARD, expert,
+                    tmp_path / "killed", progress=False)  # fmt: skip
+    resumed, log_resumed = train_reinforce(
+        config, PAPER_REWARD, expert, tmp_path / "killed", resume=True, progress=False
+    )
+    logs_equal(log, log_resumed)
+    np.testing.assert_array_equal(resumed.all_parameters, policy.all_parameters)
+    with pytest.raises(ValueError, match="parameters must be one of last_layer, all"):
+        ReinforceConfig(parameters="hidden")
