@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,9 +32,10 @@ from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
-from irl.girl import reward_weights
+from irl.girl import GirlResult, reward_weights
 from irl.girl_inputs import GIRL_GAMMA, girl_inputs, inputs_from_episodes
 from irl.policy_io import LINEAR, ExpertClass
+from irl.policy_parameters import LAST_LAYER, PolicyParameters
 from irl.reward import Reward
 from irl.reward_fit import fit_girl
 from sumo_net.env import DEFAULT_SCENARIO
@@ -86,9 +88,10 @@ def reward_round_trip(
     seed: int,
     policy_class: ExpertClass = LINEAR,
     feature_sets: tuple[str, ...] = ("paper", "smooth"),
+    parameters: PolicyParameters = LAST_LAYER,
 ) -> pd.DataFrame:
     """ω* → REINFORCE → samples → GIRL → ω̂, for each feature set, the expert (REINFORCE's start) fitted
-    in `policy_class` (an MLP's REINFORCE and GIRL work on its last layer).
+    in `policy_class` (an MLP's REINFORCE and GIRL both work on its `parameters`).
 
     REINFORCE runs all `iterations` with a baseline per start speed: GIRL assumes a stationary
     expert, and both the convergence rule (which stops at the first plateau) and one baseline for
@@ -100,31 +103,55 @@ def reward_round_trip(
     for features in feature_sets:
         truth = Reward(np.array(TRUE_WEIGHTS), features)
         config = ReinforceConfig(
-            max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed
-        )
+            max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed,
+            parameters=parameters.which,
+        )  # fmt: skip
         policy, log = train_reinforce(config, truth, expert, out / f"round_trip_{features}")
         starts = stratified_speeds(*config.initial_speeds, config.distinct_starts, samples)
         cases = [Case(float(v0), seed=10_000 + i) for i, v0 in enumerate(starts)]
         trajectories = pool.run(policy, cases, progress=f"samples ({features})")
-        inputs = inputs_from_episodes(trajectories, policy, features, gamma=config.gamma)
+        start = time.perf_counter()
+        inputs = inputs_from_episodes(trajectories, policy, features, gamma=config.gamma,
+                                      parameters=parameters)  # fmt: skip
         result = fit_girl(inputs, config.gamma, ROUND_TRIP_BOOTSTRAP, seed, groups=starts)
-        residual = result.jacobian @ truth.weights
-        relative_residual = np.linalg.norm(residual) / np.linalg.norm(result.jacobian, axis=0).max()
         records.append(
             {
                 "features": features,
                 "policy": policy_class.policy,
+                "parameters": parameters.which,
                 "true": list(TRUE_WEIGHTS),
                 "recovered": result.weights.round(3).tolist(),
                 "interval_5_95": result.intervals.round(3).tolist(),
                 "l2": float(np.linalg.norm(result.weights - truth.weights)),
-                "conditioning": float(result.singular_values[-1] / result.singular_values[0]),
-                "residual_gradient": float(relative_residual),
+                **round_trip_diagnostics(result, truth.weights, log),
+                "girl_seconds": time.perf_counter() - start,
+                "reinforce_seconds": float(log["seconds"].sum()),
                 "reinforce_iterations": len(log),
                 "samples": samples,
             }
         )
     return pd.DataFrame.from_records(records)
+
+
+DIAGNOSTIC_WINDOW = 20
+"""REINFORCE iterations averaged for the gradient norm at its start and at its end."""
+
+
+def round_trip_diagnostics(result: GirlResult, truth: np.ndarray, log: pd.DataFrame) -> dict:
+    """Why ω̂ misses ω*: how stationary the trained policy is (the residual ‖J ω*‖ over the largest
+    column, and REINFORCE's gradient norm over its last `DIAGNOSTIC_WINDOW` iterations against its
+    first), how noisy GIRL's estimate is (the widest 5–95 % interval) and how well the data pin ω (the
+    column-normalised J's conditioning and singular values)."""
+    residual = np.linalg.norm(result.jacobian @ truth) / np.linalg.norm(result.jacobian, axis=0).max()
+    norms = log["gradient_norm"].to_numpy()
+    window = min(DIAGNOSTIC_WINDOW, len(norms))
+    return {
+        "residual_gradient": float(residual),
+        "gradient_end_over_start": float(norms[-window:].mean() / norms[:window].mean()),
+        "widest_interval": float(np.max(result.intervals[:, 1] - result.intervals[:, 0])),
+        "conditioning": float(result.singular_values[-1] / result.singular_values[0]),
+        "singular_values": result.singular_values.round(4).tolist(),
+    }
 
 
 def within_style_scale(variances: list[pd.Series]) -> pd.Series:

@@ -31,7 +31,6 @@ from irl.girl import (
     GirlResult,
     _group_labels,
     _prepared,
-    _ratio,
     kept_columns,
     result_from_jacobian,
     weight_intervals,
@@ -120,7 +119,7 @@ class _Accumulation:
             raise ValueError(f"episode {n}: scores contain NaN or infinite values")
         gain = self.rewards[n, :length]
         if self.estimator == "gpomdp":
-            return np.cumsum(score, axis=0), gain, length
+            return _cumulative(score), gain, length
         return score.sum(axis=0, keepdims=True), gain.sum(axis=0, keepdims=True), 1
 
     def jacobian(
@@ -136,8 +135,9 @@ class _Accumulation:
             total = total + cross
             if baseline:
                 first, squares, weighted = sums
-                b = _ratio(weighted, squares)
-                total = total - np.einsum("kd,kdq->dq", first, b)
+                safe = np.where(squares > 0.0, squares, 1.0)[:, None, :]
+                b = np.where(squares[:, None, :] > 0.0, weighted / safe, 0.0)
+                total = total - np.einsum("kd,kqd->dq", first, b)
             if counts is not None:
                 resamples = resamples + self._resampled(members, counts, b)
         scale = 1.0 / self.n_episodes
@@ -145,7 +145,7 @@ class _Accumulation:
 
     def _group_sums(self, members: np.ndarray, baseline: bool) -> tuple[np.ndarray, tuple]:
         """Σ_n Σ_κ c gᵀ (d, q) over the group's episodes, and with `baseline` its A, S (K, d) and
-        M (K, d, q). A, S are built as (K + 1, d): each episode's live κ, plus its total score (and
+        M (K, q, d). A, S are built as (K + 1, d): each episode's live κ, plus its total score (and
         square) once at κ = k_n, which the cumulative sum over κ carries to every later κ."""
         cross, first, squares, weighted = 0.0, None, None, None
         for n in members:
@@ -156,26 +156,40 @@ class _Accumulation:
             if first is None:
                 d, q = credit.shape[1], gain.shape[1]
                 first, squares = np.zeros((2, self.steps + 1, d)), np.zeros((2, self.steps + 1, d))
-                weighted = np.zeros((self.steps, d, q))
+                weighted = np.zeros((self.steps, q, d))
             first[0, :live] += credit
-            squares[0, :live] += credit**2
-            weighted[:live] += (credit**2)[:, :, None] * gain[:, None, :]
             first[1, live] += credit[-1]
-            squares[1, live] += credit[-1] ** 2
+            credit *= credit
+            squares[0, :live] += credit
+            squares[1, live] += credit[-1]
+            for i in range(gain.shape[1]):
+                weighted[:live, i] += credit * gain[:, i, None]
         if not baseline:
             return cross, ()
         carried = [s[0] + np.cumsum(s[1], axis=0) for s in (first, squares)]
         return cross, (carried[0][: self.steps], carried[1][: self.steps], weighted)
 
     def _resampled(self, members: np.ndarray, counts: np.ndarray, b: np.ndarray | None) -> np.ndarray:
-        """Σ_{n∈members} w_{r,n} e_n (B, d, q) with e_n = Σ_κ c_{n,κ} (g_{n,κ} − b_κ)ᵀ, b (K, d, q) the
+        """Σ_{n∈members} w_{r,n} e_n (B, d, q) with e_n = Σ_κ c_{n,κ} (g_{n,κ} − b_κ)ᵀ, b (K, q, d) the
         group's baselines (None: no baseline); κ past the episode's end has c = its total, g = 0."""
-        resamples = 0.0
+        terms = []
+        tails = None if b is None else np.cumsum(b[::-1], axis=0)[::-1]
         for n in members:
             credit, gain, live = self.credit_and_gain(n)
             term = credit.T @ gain
             if b is not None:
-                term = term - np.einsum("kd,kdq->dq", credit, b[:live])
-                term = term - credit[-1][:, None] * b[live:].sum(axis=0)
-            resamples = resamples + counts[:, n, None, None] * term[None]
-        return resamples
+                term -= np.einsum("kd,kqd->dq", credit, b[:live])
+                if live < len(b):
+                    term -= credit[-1][:, None] * tails[live].T
+            terms.append(term.ravel())
+        d, q = terms[0].size // self.rewards.shape[2], self.rewards.shape[2]
+        return (counts[:, members] @ np.array(terms)).reshape(len(counts), d, q)
+
+
+def _cumulative(score: np.ndarray) -> np.ndarray:
+    """Σ_{l≤t} score_l (T, d) row by row: `np.cumsum(score, axis=0)` bit for bit (the same order of
+    additions), 4 times faster on (350, 2017), where numpy's cumsum strides down the columns."""
+    out = score.copy()
+    for t in range(1, len(out)):
+        np.add(out[t], out[t - 1], out=out[t])
+    return out

@@ -98,6 +98,33 @@ def test_all_parameter_scores_match_finite_differences_and_the_last_layer():
         np.testing.assert_allclose(score[:, k], difference, rtol=1e-5, atol=1e-3)
 
 
+def test_all_parameter_scores_equal_torch_func_per_sample_gradients():
+    """The written-out backpropagation of `irl.mlp_scores` against `torch.func.vmap(grad(log π))`."""
+    import torch
+    from torch.func import grad, vmap
+
+    from irl.mlp_policy import inputs_from_rows
+
+    policy = random_policy(8, hidden=(6, 5, 3))
+    rows = rows_of(8, n=50)
+    x = torch.from_numpy(inputs_from_rows(rows))
+    shapes = [w.shape for w in policy.weights]
+
+    def log_density(theta, row, pedal):
+        h, start = row, 0
+        for k, (out, fan_in) in enumerate(shapes):
+            w = theta[start : start + out * fan_in].view(out, fan_in)
+            h = w @ h + theta[start + out * fan_in : start + out * fan_in + out]
+            start += out * fan_in + out
+            h = torch.relu(h) if k < len(shapes) - 1 else h[0]
+        return -0.5 * ((pedal - h) / policy.sigma) ** 2
+
+    theta = torch.from_numpy(PolicyParameters("all").of(policy))
+    pedals = torch.from_numpy(rows["pedal"])
+    expected = vmap(grad(log_density), in_dims=(None, 0, 0))(theta, x, pedals).numpy()
+    np.testing.assert_allclose(policy.all_scores(rows), expected, rtol=1e-12, atol=1e-12)
+
+
 def test_full_jacobian_of_mlp_episodes_equals_the_dense_one():
     """The small-MLP case of the brief: per-episode full-parameter scores, accumulated = dense."""
     policy = random_policy(6, hidden=(5, 4))
