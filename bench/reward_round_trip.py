@@ -28,7 +28,6 @@ HERE = Path(__file__).resolve().parent
 
 
 def main() -> None:
-    from apprentice.report.blocks import markdown_table
     from apprentice.round_trips import ROUND_TRIP_ITERATIONS, ROUND_TRIP_SAMPLES, reward_round_trip
     from irl.policy_io import POLICY_CLASSES, ExpertClass
     from irl.policy_parameters import PARAMETER_SETS, PolicyParameters
@@ -58,10 +57,18 @@ def main() -> None:
             )  # fmt: skip
             tables.append(table.assign(seed=seed))
             print(tables[-1].to_string(index=False), flush=True)
-    results = pd.concat(tables, ignore_index=True)
+            write_tables(name, args, pd.concat(tables, ignore_index=True))
+
+
+def write_tables(name: str, args: argparse.Namespace, results: pd.DataFrame) -> None:
+    """bench/<name>.csv and .md with the seeds done so far (rewritten after each seed, so that a long
+    run stopped early keeps what it measured; the .md says which seeds it holds)."""
+    from apprentice.report.blocks import markdown_table
+
     results.to_csv(HERE / f"{name}.csv", index=False)
     summary = ["l2", "residual_gradient", "gradient_end_over_start", "widest_interval", "conditioning"]
     medians = results.groupby("features")[[*summary, "girl_seconds", "reinforce_seconds"]].median()
+    done = sorted(set(results["seed"]))
     lines = [
         "# The reward round trip",
         "",
@@ -76,9 +83,11 @@ def main() -> None:
         "widest 5–95 % bootstrap interval of ω̂ (GIRL's noise); conditioning: σ_min / σ_max of the "
         "column-normalised J (how well the data pin ω). Seconds: wall time on this machine.",
         "",
+        f"Seeds done: {' '.join(map(str, done))} of {' '.join(map(str, args.seeds))}.",
+        "",
         markdown_table(results, digits=3),
         "",
-        "Medians over the seeds:",
+        "Medians over the seeds done:",
         "",
         markdown_table(medians.reset_index(), digits=3),
         "",

@@ -1,0 +1,97 @@
+"""GIRL's cost and answer on the MLP expert's two parameter sets, last layer and every weight.
+
+The expert is the reward round trip's (`apprentice.round_trips.make_demos`: 150 `normal` episodes on
+the shipped road, 30 bad), fitted in the MLP class; GIRL runs as `make train` does (smooth features,
+G(PO)MDP, 100 bootstrap resamples) on the demonstrations (`demos`) and on 150 rollouts of θ_E
+(`rollouts`, 5 starts with a baseline each). Writes bench/girl_parameters.md with the machine's load
+beside the seconds.
+
+    python bench/girl_parameters.py [--seed 0] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+HERE = Path(__file__).resolve().parent
+
+
+def girl_rows(seed: int, workers: int) -> list[dict]:
+    """One row per gradient source and parameter set: parameters, seconds (scores, accumulation or
+    dense arrays, solve and bootstrap; the rollouts are driven once beforehand), ω, its widest 5–95 %
+    interval and the conditioning."""
+    from apprentice.round_trips import make_demos
+    from irl.expert_fit import fit_expert
+    from irl.girl_inputs import inputs_from_episodes, rollout_cases
+    from irl.policy_io import ExpertClass
+    from irl.policy_parameters import PARAMETER_SETS, PolicyParameters
+    from irl.reward_fit import fit_girl
+    from sumo_net.pools import make_pool
+
+    rows = []
+    with make_pool(workers) as pool:
+        demos, _ = make_demos(pool, "normal", 150, seed)
+        expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp", seed=seed)).policy
+        cases = rollout_cases(demos, seed)
+        episodes = {
+            "demos": (demos.trajectories(), None),
+            "rollouts": (pool.run(expert, cases), [case.initial_speed for case in cases]),
+        }
+    for source, (trajectories, groups) in episodes.items():
+        for which in PARAMETER_SETS:
+            parameters = PolicyParameters(which)
+            start = time.perf_counter()
+            inputs = inputs_from_episodes(trajectories, expert, "smooth", parameters=parameters)
+            result = fit_girl(replace(inputs, groups=groups), n_bootstrap=100, seed=seed)
+            widths = result.intervals[:, 1] - result.intervals[:, 0]
+            rows.append(
+                {
+                    "source": source,
+                    "parameters": which,
+                    "d": parameters.of(expert).size,
+                    "GIRL s": time.perf_counter() - start,
+                    "ω": result.weights.round(3).tolist(),
+                    "widest interval": float(widths.max()),
+                    "conditioning": float(result.singular_values[-1] / result.singular_values[0]),
+                    "load (1 min)": os.getloadavg()[0],
+                }
+            )
+            print(rows[-1], flush=True)
+    return rows
+
+
+def main() -> None:
+    from apprentice.report.blocks import markdown_table
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    table = pd.DataFrame(girl_rows(args.seed, args.workers))
+    lines = [
+        "# GIRL on the MLP expert's last layer and on every weight",
+        "",
+        f"`python bench/girl_parameters.py --seed {args.seed} --workers {args.workers}`: the MLP expert "
+        "(64-16) of 150 `normal` demonstrations on the shipped road; GIRL with smooth features, "
+        "G(PO)MDP, 100 bootstrap resamples, on the demonstrations and on 150 rollouts of θ_E (driven "
+        "beforehand, 5 starts with a baseline each). Seconds are wall time on 2 cores shared with other "
+        "jobs; the 1-minute load average beside them says how shared.",
+        "",
+        markdown_table(table, digits=3),
+        "",
+    ]
+    (HERE / "girl_parameters.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
