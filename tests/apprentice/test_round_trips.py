@@ -29,3 +29,23 @@ def test_behaviour_distances_are_in_units_of_the_within_style_spread():
     variances = [pd.Series({"a": 1.0, "b": 0.0}), pd.Series({"a": 9.0, "b": 0.0})]
     scale = within_style_scale(variances)
     assert scale["a"] == pytest.approx(5**0.5) and scale["b"] == 1.0
+
+
+def test_round_trip_diagnostics_say_how_stationary_how_noisy_and_how_pinned():
+    import numpy as np
+
+    from apprentice.round_trips import round_trip_diagnostics
+    from irl.girl import kept_columns, result_from_jacobian
+
+    truth = np.array([0.6, 0.1, 0.3])
+    jac = np.array([[1.0, -6.0, 0.0], [0.0, 3.0, -1.0], [0.5, 0.0, -1.0]])  # J ω* = 0
+    intervals = np.array([[0.5, 0.7], [0.0, 0.1], [0.2, 0.5]])
+    result = result_from_jacobian(jac, kept_columns(jac), intervals)
+    log = pd.DataFrame({"gradient_norm": [10.0] * 20 + [5.0] * 10 + [1.0] * 20})
+    found = round_trip_diagnostics(result, truth, log)
+    assert found["residual_gradient"] < 1e-12
+    np.testing.assert_allclose(result.weights, truth, atol=1e-9)
+    assert found["gradient_end_over_start"] == 0.1
+    assert found["widest_interval"] == 0.3
+    assert found["singular_values"] == sorted(found["singular_values"], reverse=True)
+    assert 0 < found["conditioning"] < 1
