@@ -10,7 +10,7 @@
 Another `--iterations` writes bench/reward_round_trip_<iterations>.md and .csv; `--policy mlp` (the
 expert in the MLP class, REINFORCE and GIRL on its last layer) bench/reward_round_trip_mlp[...].md, and
 with `--parameters all` (both on every weight of the network) bench/reward_round_trip_mlp_all[...].md;
-another `--samples` adds `_<samples>s`.
+another `--samples` adds `_<samples>s`, other `--seeds` than 0 1 2 `_seeds<a>-<b>`.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ def main() -> None:
     name += "_all" if args.policy == "mlp" and args.parameters == "all" else ""
     name += "" if args.iterations == ROUND_TRIP_ITERATIONS else f"_{args.iterations}"
     name += "" if args.samples == ROUND_TRIP_SAMPLES else f"_{args.samples}s"
+    name += "" if args.seeds == [0, 1, 2] else "_seeds" + "-".join(map(str, args.seeds))
     policy_class = ExpertClass(args.policy)
     tables = []
     with tempfile.TemporaryDirectory() as scratch, make_pool(args.workers) as pool:
