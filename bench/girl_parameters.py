@@ -25,10 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 HERE = Path(__file__).resolve().parent
 
 
-def girl_rows(seed: int, workers: int) -> list[dict]:
+def girl_rows(seed: int, workers: int) -> tuple[list[dict], dict[str, float | str]]:
     """One row per gradient source and parameter set: parameters, seconds (scores, accumulation or
     dense arrays, solve and bootstrap; the rollouts are driven once beforehand), ω, its widest 5–95 %
-    interval and the conditioning."""
+    interval and the conditioning; and `score_seconds` on the first rollout."""
     from apprentice.round_trips import make_demos
     from irl.expert_fit import fit_expert
     from irl.girl_inputs import inputs_from_episodes, rollout_cases
@@ -46,6 +46,8 @@ def girl_rows(seed: int, workers: int) -> list[dict]:
             "demos": (demos.trajectories(), None),
             "rollouts": (pool.run(expert, cases), [case.initial_speed for case in cases]),
         }
+    scores = score_seconds(expert, episodes["rollouts"][0][0])
+    print(scores, flush=True)
     for source, (trajectories, groups) in episodes.items():
         for which in PARAMETER_SETS:
             parameters = PolicyParameters(which)
@@ -66,7 +68,50 @@ def girl_rows(seed: int, workers: int) -> list[dict]:
                 }
             )
             print(rows[-1], flush=True)
-    return rows
+    return rows, scores
+
+
+def score_seconds(policy, trajectory, repeats: int = 20) -> dict[str, float | str]:
+    """Seconds per episode of its scores over every weight: the written-out backpropagation
+    (`irl.mlp_scores`) and `torch.func.vmap(grad(log π))` on one flat parameter vector, torch's
+    import and first call left out; and their largest difference."""
+    import numpy as np
+    import torch
+    from torch.func import grad, vmap
+
+    from irl.girl_inputs import episode_rows
+    from irl.mlp_policy import inputs_from_rows
+
+    rows = episode_rows(trajectory)
+    shapes = [w.shape for w in policy.weights]
+
+    def log_density(theta, row, pedal):
+        h, start = row, 0
+        for k, (out, fan_in) in enumerate(shapes):
+            w = theta[start : start + out * fan_in].view(out, fan_in)
+            h = w @ h + theta[start + out * fan_in : start + out * fan_in + out]
+            start += out * fan_in + out
+            h = torch.relu(h) if k < len(shapes) - 1 else h[0]
+        return -0.5 * ((pedal - h) / policy.sigma) ** 2
+
+    x, pedals = torch.from_numpy(inputs_from_rows(rows)), torch.from_numpy(rows["pedal"])
+    theta = torch.from_numpy(policy.all_parameters)
+    torch.set_num_threads(1)
+    methods = {
+        "written out": lambda: policy.all_scores(rows),
+        "torch.func": lambda: vmap(grad(log_density), in_dims=(None, 0, 0))(theta, x, pedals).numpy(),
+    }
+    seconds = {}
+    for name, method in methods.items():
+        method()
+        start = time.perf_counter()
+        for _ in range(repeats):
+            method()
+        seconds[f"{name} s"] = (time.perf_counter() - start) / repeats
+    difference = np.abs(methods["written out"]() - methods["torch.func"]()).max()
+    seconds["max difference"] = f"{difference:.1e}"
+    seconds["steps"] = len(rows["pedal"])
+    return seconds
 
 
 def main() -> None:
@@ -76,7 +121,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    table = pd.DataFrame(girl_rows(args.seed, args.workers))
+    rows, scores = girl_rows(args.seed, args.workers)
+    table = pd.DataFrame(rows)
     lines = [
         "# GIRL on the MLP expert's last layer and on every weight",
         "",
@@ -87,6 +133,11 @@ def main() -> None:
         "jobs; the 1-minute load average beside them says how shared.",
         "",
         markdown_table(table, digits=3),
+        "",
+        "One episode's scores over every weight (seconds per episode, one thread), written out "
+        "(`irl/mlp_scores.py`) and by `torch.func`:",
+        "",
+        markdown_table(pd.DataFrame([scores]), digits=4),
         "",
     ]
     (HERE / "girl_parameters.md").write_text("\n".join(lines))
