@@ -62,7 +62,7 @@ measure how well the remaining weights are pinned down.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import partial
 from typing import Literal
@@ -187,26 +187,51 @@ def recover(
     credit, gain = _credit_and_gain(step_scores, rewards, estimator)
     labels = _group_labels(groups, len(credit))
     jac = _likelihood_ratio(credit, gain, baseline, labels)
-    norms = np.linalg.norm(jac, axis=0)
-    largest = float(norms.max())
-    if largest == 0.0:
-        raise ValueError("every Jacobian column is zero: the data carry no gradient information")
-    relative = norms / largest
-    kept = relative >= DROP_TOLERANCE
-    weights = _weights(jac, kept)
+    kept = kept_columns(jac)
     intervals = None
     if n_bootstrap > 0:
-        solve = partial(_weights, kept=kept)
+        solve = partial(simplex_weights, kept=kept)
         intervals = _bootstrap_intervals(credit, gain, labels, baseline, solve, int(n_bootstrap), seed)
+    return result_from_jacobian(jac, kept, intervals)
+
+
+def kept_columns(jac: np.ndarray) -> np.ndarray:
+    """(q,) True for the columns of J (d, q) whose norm is at least ``DROP_TOLERANCE`` of the largest.
+
+    Raises:
+        ValueError: if every column is zero (the data carry no gradient information).
+    """
+    norms = np.linalg.norm(jac, axis=0)
+    if float(norms.max()) == 0.0:
+        raise ValueError("every Jacobian column is zero: the data carry no gradient information")
+    return norms / norms.max() >= DROP_TOLERANCE
+
+
+def result_from_jacobian(
+    jac: np.ndarray, kept: np.ndarray, intervals: np.ndarray | None = None
+) -> GirlResult:
+    """GIRL's weights and diagnostics from an estimated Jacobian (d, q) and its kept columns (q,)
+    (`kept_columns`); `intervals` (q, 2) from a bootstrap, or None."""
+    norms = np.linalg.norm(jac, axis=0)
+    weights = simplex_weights(jac, kept)
     return GirlResult(
         weights=weights,
         jacobian=jac,
         gradient_norm=float(np.linalg.norm(jac @ weights)),
-        column_norms=relative,
+        column_norms=norms / norms.max(),
         dropped=tuple(int(i) for i in np.flatnonzero(~kept)),
         intervals=intervals,
         **_scale_free_diagnostics(jac, norms, kept),
     )
+
+
+def weight_intervals(
+    jacobians: Iterable[np.ndarray], solve: Callable[[np.ndarray], np.ndarray]
+) -> np.ndarray:
+    """5 %–95 % percentiles (q, 2) of the weights that `solve` (J (d, q) → ω (q,)) gives on each
+    resampled Jacobian."""
+    samples = np.array([solve(jac) for jac in jacobians])
+    return np.percentile(samples, [5.0, 95.0], axis=0).T
 
 
 def _prepared(
@@ -334,7 +359,7 @@ def _scale_free_diagnostics(jac: np.ndarray, norms: np.ndarray, kept: np.ndarray
     """On the kept columns divided by their norms Ĵ: its singular values, and the simplex minimiser
     of ‖Ĵ ω‖ with that minimum (`GirlResult`)."""
     unit_columns = jac / np.where(kept, norms, 1.0)
-    weights = _weights(unit_columns, kept)
+    weights = simplex_weights(unit_columns, kept)
     return {
         "singular_values": np.linalg.svd(unit_columns[:, kept], compute_uv=False),
         "scale_free_residual": float(np.linalg.norm(unit_columns @ weights)),
@@ -342,7 +367,7 @@ def _scale_free_diagnostics(jac: np.ndarray, norms: np.ndarray, kept: np.ndarray
     }
 
 
-def _weights(jac: np.ndarray, kept: np.ndarray) -> np.ndarray:
+def simplex_weights(jac: np.ndarray, kept: np.ndarray) -> np.ndarray:
     """Simplex minimiser of ‖J ω‖² over the kept columns; (d, q), (q,) bool -> (q,), 0 elsewhere."""
     columns = jac[:, kept]
     weights = np.zeros(jac.shape[1])
@@ -366,12 +391,10 @@ def _bootstrap_intervals(
     """
     rng = np.random.default_rng(seed)
     n_episodes = credit.shape[0]
-    samples = np.empty((n_bootstrap, gain.shape[2]))
-    for b in range(n_bootstrap):
-        index = rng.integers(0, n_episodes, size=n_episodes)
-        jac = _likelihood_ratio(credit[index], gain[index], baseline, labels[index])
-        samples[b] = solve(jac)
-    return np.percentile(samples, [5.0, 95.0], axis=0).T
+    resamples = (rng.integers(0, n_episodes, size=n_episodes) for _ in range(n_bootstrap))
+    return weight_intervals(
+        (_likelihood_ratio(credit[i], gain[i], baseline, labels[i]) for i in resamples), solve
+    )
 
 
 def recover_split(

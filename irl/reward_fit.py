@@ -20,8 +20,10 @@ import pandas as pd
 
 from irl.demos.dataset import DemoSet, check_recorded_scenario
 from irl.girl import ESTIMATORS, GirlResult, recover, recover_split
+from irl.girl_accumulated import recover_accumulated
 from irl.girl_inputs import GIRL_GAMMA, SOURCES, GirlInputs, girl_inputs, inputs_from_episodes
 from irl.policy_io import LINEAR, ExpertClass, load_gaussian_policy
+from irl.policy_parameters import LAST_LAYER, PARAMETER_SETS, PolicyParameters
 from irl.reward_features import (
     DEFAULT_CONFIG,
     PAPER_WEIGHTS,
@@ -63,11 +65,19 @@ class GirlSettings:
     rules: Mapping[str, float] = field(default_factory=dict)
     """{term: fixed weight > 0} of the rule terms (`irl.girl.recover_split`): GIRL then recovers only
     the other terms' weights, by non-negative least squares. Empty: the simplex problem."""
+    parameters: str = "last_layer"
+    """The expert's parameters the Jacobian is over (`irl.policy_parameters`): an MLP's `last_layer` or
+    `all` of them; one and the same θ for the linear class."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "features", check_feature_set(self.features))
         self.rule_columns()
-        choices = {"source": SOURCES, "estimator": ESTIMATORS, "bootstrap_mode": BOOTSTRAP_MODES}
+        choices = {
+            "source": SOURCES,
+            "estimator": ESTIMATORS,
+            "bootstrap_mode": BOOTSTRAP_MODES,
+            "parameters": PARAMETER_SETS,
+        }
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise InputError(
@@ -75,6 +85,10 @@ class GirlSettings:
                 )
         BOOTSTRAP_RESAMPLES.check("bootstrap", self.bootstrap)
         SEED.check("seed", self.seed)
+        if self.rules and self.parameters != "last_layer":
+            raise InputError(
+                'the split between rules and style takes [girl] parameters = "last_layer" (dense scores)'
+            )
         if self.bootstrap_mode == "full" and self.source != "demos":
             raise InputError(
                 "bootstrap_mode full refits θ_E on resampled demonstrations: use --source demos"
@@ -108,12 +122,18 @@ def fit_girl(
     **options,
 ) -> GirlResult:
     """`irl.girl.recover` on the driving arrays, with their baseline groups; with `rules` ({column:
-    fixed weight}), `irl.girl.recover_split` (the rule terms fixed, the style terms by NNLS)."""
+    fixed weight}), `irl.girl.recover_split` (the rule terms fixed, the style terms by NNLS);
+    per-episode scores (an MLP's every parameter) by `irl.girl_accumulated.recover_accumulated`."""
     arrays = (inputs.scores, inputs.features, gamma)
-    options = {"groups": inputs.groups, "mask": inputs.mask, "n_bootstrap": n_bootstrap, **options}
+    options = {"groups": inputs.groups, "n_bootstrap": n_bootstrap, "seed": seed, **options}
+    dense = isinstance(inputs.scores, np.ndarray)
+    if rules and not dense:
+        raise ValueError("the split between rules and style needs dense scores (last_layer)")
     if rules:
-        return recover_split(*arrays, rules, seed=seed, **options)
-    return recover(*arrays, seed=seed, **options)
+        return recover_split(*arrays, rules, mask=inputs.mask, **options)
+    if dense:
+        return recover(*arrays, mask=inputs.mask, **options)
+    return recover_accumulated(*arrays, inputs.mask, **options)
 
 
 def bootstrap_refit(
@@ -125,6 +145,7 @@ def bootstrap_refit(
     config: RewardConfig = DEFAULT_CONFIG,
     gamma: float = GIRL_GAMMA,
     policy_class: ExpertClass = LINEAR,
+    parameters: PolicyParameters = LAST_LAYER,
     **options,
 ) -> np.ndarray:
     """5 %–95 % bounds (q, 2) of ω over episode resamples that also refit θ_E on each resample.
@@ -144,7 +165,7 @@ def bootstrap_refit(
         resampled = DemoSet(pd.concat(rows, ignore_index=True), demos.meta)
         policy = fit_expert(resampled, fit_on, policy_class=policy_class).policy
         chosen = [trajectories[i] for i in sample]
-        inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma)
+        inputs = inputs_from_episodes(chosen, policy, feature_set, config, gamma, parameters)
         weights.append(fit_girl(inputs, gamma, **options).weights)
     return np.percentile(np.array(weights), [5.0, 95.0], axis=0).T
 
@@ -161,8 +182,9 @@ def fit_reward(
     policy = load_gaussian_policy(policy_path) if policy_path else fit_expert(demos).policy
     with make_pool(workers if settings.source == "rollouts" else 0) as pool:
         inputs = girl_inputs(
-            demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed
-        )
+            demos, policy, settings.features, settings.source, pool=pool, seed=settings.seed,
+            parameters=PolicyParameters(settings.parameters),
+        )  # fmt: skip
     start = time.perf_counter()
     result = fit_girl(
         inputs, GIRL_GAMMA, settings.bootstrap, settings.seed, settings.rule_columns(),
@@ -175,6 +197,7 @@ def fit_reward(
             demos, settings.features, fit_on, settings.bootstrap, settings.seed,
             policy_class=ExpertClass.of(policy), estimator=settings.estimator,
             rules=settings.rule_columns(),
+            parameters=PolicyParameters(settings.parameters),
         )  # fmt: skip
         summary["intervals"] = bounds.tolist()
         summary["bootstrap_mode"] = "full: θ_E refitted on each resample"
@@ -210,6 +233,7 @@ def girl_summary(
         "reward_config": DEFAULT_CONFIG.as_dict(),
         "source": settings.source,
         "estimator": settings.estimator,
+        "parameters": settings.parameters,
         "gamma": GIRL_GAMMA,
         "bootstrap": settings.bootstrap,
         "bootstrap_mode": "fixed θ_E",
@@ -245,6 +269,7 @@ def format_girl(summary: dict[str, Any]) -> str:
     features = summary["feature_set"]
     features = features if isinstance(features, str) else " + ".join(features)
     how = f"{features} features, {summary['source']} gradients, {summary['estimator']}"
+    how += f", θ: {summary.get('parameters', 'last_layer')}"
     size = f"{summary['episodes']} episodes, {summary['steps']} steps"
     lines = [f"GIRL ({how}, γ {summary['gamma']}): {size}, {summary['seconds']:.2f} s"]
     lines.append(f"  objective {summary['objective']}")
