@@ -74,7 +74,7 @@ def rule_weights(text: str) -> dict[str, float]:
 
 
 def add_commands(irl_commands) -> None:
-    """Register `policy` (and `fit`) on the `irl` command's sub-parsers."""
+    """Register `policy` and `fit` on the `irl` command's sub-parsers."""
     policy = irl_commands.add_parser("policy", help="fit the expert's Gaussian policy (MLE)")
     policy.add_argument("--demos", type=Path, required=True, help="demonstration CSV")
     policy.add_argument("--out", type=Path, required=True, help="expert_policy.npz to write")
@@ -91,7 +91,11 @@ def add_commands(irl_commands) -> None:
     policy.add_argument("--seed", type=in_range(SEED), default=0, help="the MLP fit's seed")
     policy.add_argument("--workers", type=workers(), default=2)
     policy.set_defaults(run=_policy)
+    _add_fit(irl_commands)
 
+
+def _add_fit(irl_commands) -> None:
+    """Register `fit` on the `irl` command's sub-parsers."""
     fit = irl_commands.add_parser("fit", help="recover the reward weights ω with GIRL")
     fit.add_argument("--demos", type=Path, required=True, help="demonstration CSV")
     fit.add_argument("--policy", type=Path, help="expert_policy.npz (default: fit on the good episodes)")
