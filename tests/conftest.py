@@ -18,15 +18,13 @@ each new interpreter costs seconds of imports. Long end-to-end checks: `@pytest.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
-from irl.reward_features import DEFAULT_CONFIG, PAPER_WEIGHTS, terms_of
 from sumo_net import DEFAULT_SCENARIO, Scenario, StopSignEnv
 from sumo_net.build import RoadLayout, build_scenario, parse_limits
-from tests.helpers import SMALL_FAMILY
+from tests.helpers import SMALL_FAMILY, write_fixed_girl
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,27 +96,7 @@ def run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("run")
     generate_demos(DemoSpec("normal", 12, 2, (30.0, 70.0)), 0, folder / "demos.csv", ["test"])
     fit_expert(DemoSet.load(folder / "demos.csv"), "good").policy.save(folder / "expert_policy.npz")
-    girl = {
-        "weights": dict(zip(terms_of("smooth"), (0.3, 0.2, 0.5), strict=True)),
-        "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
-        "column_norms": [1.0, 0.5, 0.1],
-        "dropped": [],
-        "singular_values": [1.0, 0.5, 0.1],
-        "conditioning": 0.1,
-        "gradient_norm": 0.0,
-        "on_vertex": False,
-        "feature_set": "smooth",
-        "reward_config": DEFAULT_CONFIG.as_dict(),
-        "source": "demos",
-        "estimator": "gpomdp",
-        "gamma": 0.995,
-        "bootstrap": 0,
-        "episodes": 12,
-        "steps": 0,
-        "seconds": 0.0,
-        "paper_weights": list(PAPER_WEIGHTS),
-    }
-    (folder / "girl.json").write_text(json.dumps(girl))
+    write_fixed_girl(folder)
     return folder
 
 

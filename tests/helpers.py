@@ -1,11 +1,12 @@
 """Helpers the tests share: a scripted stopping driver, the CLI in a subprocess or in this process, an
-episode on a live env, a small SUMO demonstration set, and a small road family with broken variants of
-it. Fixtures live in `conftest.py`."""
+episode on a live env, a small SUMO demonstration set, a fixed girl.json, and a small road family with
+broken variants of it. Fixtures live in `conftest.py`."""
 
 from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import subprocess
 import sys
@@ -143,3 +144,31 @@ BAD_SPECS = {
     "no profile": (SMALL_FAMILY.split("[[profile]]")[0], "missing key 'profile'"),
 }
 """Broken variants of SMALL_FAMILY, one per class of bad input: (file text, what the error must say)."""
+
+
+def write_fixed_girl(folder: Path) -> None:
+    """A girl.json in `folder` with fixed weights on the `smooth` set (0.3, 0.2, 0.5), as
+    `apprentice irl fit` writes it: the reward of the small runs that evaluations and the optimum use."""
+    from irl.reward_features import DEFAULT_CONFIG, PAPER_WEIGHTS, terms_of
+
+    girl = {
+        "weights": dict(zip(terms_of("smooth"), (0.3, 0.2, 0.5), strict=True)),
+        "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
+        "column_norms": [1.0, 0.5, 0.1],
+        "dropped": [],
+        "singular_values": [1.0, 0.5, 0.1],
+        "conditioning": 0.1,
+        "gradient_norm": 0.0,
+        "on_vertex": False,
+        "feature_set": "smooth",
+        "reward_config": DEFAULT_CONFIG.as_dict(),
+        "source": "demos",
+        "estimator": "gpomdp",
+        "gamma": 0.995,
+        "bootstrap": 0,
+        "episodes": 12,
+        "steps": 0,
+        "seconds": 0.0,
+        "paper_weights": list(PAPER_WEIGHTS),
+    }
+    (folder / "girl.json").write_text(json.dumps(girl))

@@ -13,7 +13,7 @@ from apprentice.evaluation.headline import headline_table
 from apprentice.evaluation.resolve import load_run, resolve_policies
 from apprentice.evaluation.results import load_metrics
 from apprentice.report.build import write_report
-from irl.reward_features import DEFAULT_CONFIG, PAPER_WEIGHTS, terms_of
+from tests.helpers import write_fixed_girl
 
 SHORT_ROAD = """
 name = "short"
@@ -31,27 +31,7 @@ def girl_run(tmp_path_factory):
     """A run that holds only a girl.json (fixed weights, as tests/apprentice/test_evaluation.py's):
     its policies are SUMO's driver and the optimum."""
     folder = tmp_path_factory.mktemp("girl-run")
-    girl = {
-        "weights": dict(zip(terms_of("smooth"), (0.3, 0.2, 0.5), strict=True)),
-        "intervals": [[0.25, 0.35], [0.15, 0.25], [0.45, 0.55]],
-        "column_norms": [1.0, 0.5, 0.1],
-        "dropped": [],
-        "singular_values": [1.0, 0.5, 0.1],
-        "conditioning": 0.1,
-        "gradient_norm": 0.0,
-        "on_vertex": False,
-        "feature_set": "smooth",
-        "reward_config": DEFAULT_CONFIG.as_dict(),
-        "source": "demos",
-        "estimator": "gpomdp",
-        "gamma": 0.995,
-        "bootstrap": 0,
-        "episodes": 12,
-        "steps": 0,
-        "seconds": 0.0,
-        "paper_weights": list(PAPER_WEIGHTS),
-    }
-    (folder / "girl.json").write_text(json.dumps(girl))
+    write_fixed_girl(folder)
     return folder
 
 
