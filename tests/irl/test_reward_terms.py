@@ -231,6 +231,8 @@ def test_girl_settings_check_the_rules():
         GirlSettings(rules={"stop": -1.0})
     with pytest.raises(InputError, match="every term"):
         GirlSettings(features=["stop", "speed"], rules={"stop": 1.0, "speed": 1.0})
+    with pytest.raises(InputError, match='parameters = "last_layer"'):
+        GirlSettings(rules={"stop": 1.0}, parameters="all")  # the split solves on dense scores
 
 
 def test_the_commands_refuse_an_unknown_term_in_one_line(tmp_path, capsys):
