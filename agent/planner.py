@@ -32,8 +32,9 @@ import scipy.sparse
 from irl.reward import Reward
 from irl.reward_features import reward_features, tail_features_batch
 from sumo_net.dynamics import Dynamics
-from sumo_net.env import DISTANCE_CAP, REST_SPEED
+from sumo_net.env import REST_SPEED, STATE_FIELDS
 from sumo_net.scenario import Scenario
+from sumo_net.vector_env import limits_ahead
 
 STEP_LENGTH = 0.1
 """The env's decision step (s)."""
@@ -66,22 +67,13 @@ class PlannerGrid:
 
 def road_limits(scenario: Scenario, d_stop: np.ndarray) -> dict[str, np.ndarray]:
     """The limit columns the env reports at each distance before the stop line (m), any shape:
-    `v_lim` (m/s) here, `v_lim_next` (m/s) of the next segment and `d_lim_next` (m) to its start,
-    or v_lim and `DISTANCE_CAP` on the last segment (`sumo_net.env.StopSignEnv._read`'s rule)."""
+    `v_lim` (m/s) here, `v_lim_next` (m/s) of the next segment and `d_lim_next` (m) to its start
+    (`sumo_net.vector_env.limits_ahead`, the env's rule)."""
     positions = scenario.stop.position - np.asarray(d_stop, dtype=np.float64)
-    speeds = np.array([s.speed for s in scenario.limits])
     ends = np.array([s.end for s in scenario.limits])
-    last = len(speeds) - 1
-    segment = np.minimum(np.searchsorted(ends, positions, side="right"), last)
-    ahead = np.minimum(segment + 1, last)
-    has_next = segment < last
-    return {
-        "v_lim": speeds[segment],
-        "v_lim_next": np.where(has_next, speeds[ahead], speeds[segment]),
-        "d_lim_next": np.where(
-            has_next, np.minimum(ends[segment] - positions, DISTANCE_CAP), DISTANCE_CAP
-        ),
-    }
+    speeds = np.array([s.speed for s in scenario.limits])
+    columns = limits_ahead(ends, speeds, positions)
+    return dict(zip(STATE_FIELDS[4:], columns, strict=True))  # v_lim, v_lim_next, d_lim_next
 
 
 @dataclass(frozen=True)

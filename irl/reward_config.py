@@ -15,6 +15,7 @@ from typing import Any
 
 from sumo_net.dynamics import G
 from sumo_net.errors import InputError, check_known_keys
+from sumo_net.trajectory import REACH_DECELERATION
 
 
 @dataclass(frozen=True)
@@ -42,11 +43,12 @@ class RewardConfig:
     """Exponent p of the `smooth` speed term −(v/v_lim)^p. 8, not IDM's free-road δ = 4: the exact
     optimum of GIRL's ω under p = 4 holds a start above the limit (16 % over from 70 km/h), under p = 8
     it settles to the limit in 3 s like the demonstrator (`bench/reward_optimum.md`)."""
-    comfortable_decel: float = 2.5
+    comfortable_decel: float = REACH_DECELERATION
     """b_c (m/s²), the deceleration the `anticipation`, `stop_demand` and `hard_braking` terms count as
-    comfortable: 2.5 m/s², the `decel` SUMO's normal driver plans its braking with (`sumo_net/build.py`,
-    the middle of its 2.1–2.9 draw), so a driver who brakes as the demonstrator does hardly touches
-    their hinges. It is the demonstrator's own parameter: for a human it would have to be measured."""
+    comfortable: the fair start's `REACH_DECELERATION`, 2.5 m/s², the `decel` SUMO's normal driver plans
+    its braking with (`sumo_net/build.py`, the middle of its 2.1–2.9 draw), so a driver who brakes as
+    the demonstrator does hardly touches their hinges. It is the demonstrator's own parameter: for a
+    human it would have to be measured."""
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -115,8 +115,6 @@ class Road:
     """(K,) the limit segments' ends (m along the route)."""
     speeds: np.ndarray
     """(K,) the segments' limits (m/s)."""
-    next_speeds: np.ndarray
-    """(K,) the next segment's limit (m/s), the segment's own for the last."""
 
 
 def _ego_departure(scenario: Scenario) -> tuple[str, str, str]:
@@ -143,7 +141,6 @@ def _road(scenario: Scenario, index: int, prefix: str) -> Road:
         time_limit=scenario.time_limit,
         ends=np.array([segment.end for segment in limits]),
         speeds=speeds,
-        next_speeds=np.append(speeds[1:], speeds[-1]),
     )
 
 
@@ -152,12 +149,23 @@ def state_rows(
 ) -> np.ndarray:
     """(M, 7) states (`STATE_FIELDS`) of M egos on `road` at route positions `position` (m): the single
     env's `_read` on arrays. Positions never decrease, so the segment is the first ending beyond."""
-    i = np.minimum(np.searchsorted(road.ends, position, side="right"), len(road.ends) - 1)
     d_stop = np.minimum(road.scenario.stop.position - position, DISTANCE_CAP)
-    d_next = np.where(
-        i + 1 < len(road.ends), np.minimum(road.ends[i] - position, DISTANCE_CAP), DISTANCE_CAP
-    )
-    return np.column_stack([t, v, a, d_stop, road.speeds[i], road.next_speeds[i], d_next])
+    return np.column_stack([t, v, a, d_stop, *limits_ahead(road.ends, road.speeds, position)])
+
+
+def limits_ahead(
+    ends: np.ndarray, speeds: np.ndarray, position: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(v_lim, v_lim_next, d_lim_next) at route positions `position` (m, any shape), from the limit
+    segments' ends (K,) (m) and limits (K,) (m/s): the limit here (m/s), the next segment's (m/s) and
+    the distance to its start (m, capped at `DISTANCE_CAP`); on the last segment its own limit and
+    `DISTANCE_CAP`. The single env's `_read` on arrays; the planner's grid uses it too."""
+    last = len(ends) - 1
+    i = np.minimum(np.searchsorted(ends, position, side="right"), last)
+    has_next = i < last
+    v_next = np.where(has_next, speeds[np.minimum(i + 1, last)], speeds[i])
+    d_next = np.where(has_next, np.minimum(ends[i] - position, DISTANCE_CAP), DISTANCE_CAP)
+    return speeds[i], v_next, d_next
 
 
 def _write_vtypes(roads: Sequence[Road], path: Path) -> None:
