@@ -12,7 +12,6 @@ files and the flags use), so a bad value is one line naming the file, the sectio
 from __future__ import annotations
 
 import math
-import tomllib
 import types
 import typing
 from dataclasses import dataclass, fields
@@ -21,7 +20,7 @@ from typing import Any
 
 from irl.mlp_policy import HIDDEN
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import SAFE_NAME_RULE, is_safe_name
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name, read_toml
 from sumo_net.ranges import DEMO_EPISODES, ROADS, SEED, START_SPEED_KMH, workers_range
 
 
@@ -166,13 +165,7 @@ def _plain(value: Any) -> Any:
 def load_config(path: str | Path) -> dict[str, dict[str, Any]]:
     """The TOML config at `path` merged over the defaults, every key and value checked."""
     path = Path(path)
-    try:
-        given = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such config file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
-    return config_from_dict(given, str(path))
+    return config_from_dict(read_toml(path, "config file"), str(path))
 
 
 def config_keys(section: str) -> list[str]:

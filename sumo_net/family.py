@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, NoReturn
@@ -36,6 +35,7 @@ import numpy as np
 from sumo_net.build import STOP_CLEARANCE, STOP_TYPES, RoadLayout
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
+from sumo_net.files import read_toml_text
 from sumo_net.ranges import LENGTH_M, LIMIT_KMH, ROADS, SEED, Range
 
 DECIMALS = 2
@@ -245,15 +245,7 @@ class _Checker:
 
 
 def _load(path: Path) -> FamilySpec:
-    try:
-        text = path.read_text()
-        data = tomllib.loads(text)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such family file") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read the family file ({error.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
+    text, data = read_toml_text(path, "family file")
     check = _Checker(path)
     check.keys("the family file", data, TOP_KEYS, ("approach_m", "after_m", "profile"))
     if not isinstance(data.get("description", ""), str):

@@ -18,6 +18,7 @@ import shutil
 import sys
 import tempfile
 import threading
+import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -251,3 +252,22 @@ def write_folder(out: str | Path, write: Callable[[Path], Any], marker: str, wha
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return result
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML table of the file at `path` (`read_toml_text`'s table)."""
+    return read_toml_text(path, what)[1]
+
+
+def read_toml_text(path: Path, what: str) -> tuple[str, dict[str, Any]]:
+    """The text of the TOML file at `path` and its table; `InputError` naming the file when it is
+    absent ("no such `what`"), unreadable or malformed. `what` names the kind: "config file"."""
+    try:
+        text = path.read_text()
+        return text, tomllib.loads(text)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such {what}") from None
+    except OSError as error:
+        raise InputError(f"{path}: cannot read the {what} ({error.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: malformed TOML ({error})") from None

@@ -10,7 +10,6 @@ one is lowered to it, and a grid's starts that meet there are one case.
 from __future__ import annotations
 
 import math
-import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -21,7 +20,7 @@ from apprentice.pipeline import CONFIGS
 from sumo_net.build import RoadLayout
 from sumo_net.dynamics import VehicleParams
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import SAFE_NAME_RULE, is_safe_name
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name, read_toml
 from sumo_net.ranges import (
     BATCH_CASES,
     KMH,
@@ -139,7 +138,7 @@ def load_batch(path: str | Path) -> Batch:
     ```
     """
     path = Path(path)
-    data = _read_toml(path)
+    data = read_toml(path, "batch file")
     _check_keys(path, "the batch file", data, _TOP_KEYS)
     seed = _value(path, "the batch file", "seed", data.get("seed", 0), SEED)
     name = data.get("name", path.stem)
@@ -166,18 +165,6 @@ def load_batch(path: str | Path) -> Batch:
         _value(path, "the batch file", "its cases", len(cases), BATCH_CASES)
     _check_unique(path, cases)
     return Batch(path, name, seed, tuple(cases), tuple(run_grids))
-
-
-def _read_toml(path: Path) -> dict[str, Any]:
-    """The batch file's TOML; InputError when it is absent, unreadable or malformed."""
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such batch file") from None
-    except OSError as error:
-        raise InputError(f"{path}: cannot read the batch file ({error.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
 
 
 def _check_unique(path: Path, cases: Sequence[EvalCase]) -> None:

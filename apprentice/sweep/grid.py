@@ -21,14 +21,13 @@ import itertools
 import json
 import math
 import re
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from apprentice.config import config_from_dict, config_keys, section_types
 from sumo_net.errors import InputError, check_known_keys
-from sumo_net.files import SAFE_NAME_RULE, is_safe_name
+from sumo_net.files import SAFE_NAME_RULE, is_safe_name, read_toml
 from sumo_net.pools import Backend
 from sumo_net.ranges import SWEEP_TRIALS, workers_range
 
@@ -70,7 +69,7 @@ def load_sweep(path: str | Path) -> Sweep:
     from apprentice.pipeline import DEFAULT_CONFIG
 
     path = Path(path)
-    given = _read_toml(path, "sweep file")
+    given = read_toml(path, "sweep file")
     check_known_keys(given, ["grid", "sweep"], "section(s)", str(path))
     settings = given.get("sweep", {})
     check_known_keys(settings, SWEEP_KEYS, "key(s) in [sweep]", str(path))
@@ -88,7 +87,7 @@ def load_sweep(path: str | Path) -> Sweep:
     load_batch(batch)  # every file the sweep names is checked before a trial runs, not at its evaluate
     grid = _check_grid(path, _flat(given.get("grid", {})))
     SWEEP_TRIALS.check(f"{path}: the [grid]'s trials", math.prod(len(v) for v in grid.values()))
-    base_config = _read_toml(base, "config file")
+    base_config = read_toml(base, "config file")
     trials = [_trial(path, base_config, grid, point) for point in itertools.product(*grid.values())]
     _check_distinct(path, trials)
     return Sweep(path, name, base, batch, parallel, backend, grid, trials)
@@ -107,15 +106,6 @@ def _check_distinct(path: Path, trials: list[Trial]) -> None:
                 f"both make the trial folder {trial.name!r}: give each value once, and values that "
                 "differ in more than their punctuation"
             )
-
-
-def _read_toml(path: Path, what: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such {what}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
-        raise InputError(f"{path}: malformed TOML ({error})") from None
 
 
 def _relative(sweep_path: Path, value: Any, default: Path) -> Path:
