@@ -55,7 +55,7 @@ def test_the_planned_value_is_the_return_sumo_gives(planned, episodes):
         assert predicted == pytest.approx(actual, rel=0.02, abs=0.05)
 
 
-def test_limits_by_distance_follow_the_scenario():
+def test_road_limits_follow_the_scenario():
     scenario = Scenario.load(DEFAULT_SCENARIO)
     d = np.array([0.0, 100.0, scenario.stop.position])
     expected = [scenario.limit_at(scenario.stop.position - x) for x in d]
