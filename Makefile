@@ -19,7 +19,10 @@ unexport PYTHONDONTWRITEBYTECODE
 TEST_JOBS ?= auto
 
 .PHONY: setup train test test-all lint format bench clean report
-CONFIG ?= configs/default.toml
+# `make train`: a road family (configs/family_rules.toml, into runs/family_rules/); the shipped single road
+# is `make train CONFIG=configs/shipped.toml` (runs/shipped/). Each shipped config's [run] name is its stem.
+CONFIG ?= configs/family_rules.toml
+RUN ?= runs/$(basename $(notdir $(CONFIG)))
 
 setup: $(VENV)/.installed
 
@@ -63,7 +66,7 @@ $(VENV)/.bench-installed: $(VENV)/.installed
 	touch $@
 
 report: setup
-	$(BIN)/apprentice report --run runs/default
+	$(BIN)/apprentice report --run $(RUN)
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -27,7 +27,7 @@ from agent.ddpg import DDPGConfig, train_ddpg
 from agent.planner import plan
 from agent.reinforce import ReinforceConfig, train_reinforce
 from apprentice.config import load_config
-from apprentice.pipeline import DEFAULT_CONFIG
+from apprentice.pipeline import SHIPPED_CONFIG
 from apprentice.report.blocks import markdown_table
 from irl.demos.dataset import DemoSet, demo_meta
 from irl.demos.generate import episode_infos
@@ -249,8 +249,8 @@ def style_round_trip(
     features: str = "smooth",
 ) -> StyleTrip:
     """demos → θ_E → GIRL on reward `features` (rollouts of θ_E, a baseline per start; `objective` of
-    `irl.girl.reward_weights`) → REINFORCE from θ_E, DDPG from scratch with `make train`'s settings
-    (`budgets`: their iterations and episodes at most) and the exact optimum, each driven greedily
+    `irl.girl.reward_weights`) → REINFORCE from θ_E, DDPG from scratch with the shipped road's
+    settings (configs/shipped.toml's `[ddpg]`; `budgets`: their iterations and episodes at most) and the exact optimum, each driven greedily
     from `GRID_KMH` and from the good demonstrations' own starts."""
     iterations, ddpg_episodes = budgets
     demos, good = make_demos(pool, style, 150, seed)
@@ -263,7 +263,7 @@ def style_round_trip(
         ReinforceConfig(max_iterations=iterations, seed=seed), reward, expert,
         out / f"behaviour_{style}", progress=False,
     )  # fmt: skip
-    settings = {**load_config(DEFAULT_CONFIG)["ddpg"], "gamma": GIRL_GAMMA, "seed": seed}
+    settings = {**load_config(SHIPPED_CONFIG)["ddpg"], "gamma": GIRL_GAMMA, "seed": seed}
     ddpg = train_ddpg(
         DDPGConfig(**settings, max_episodes=ddpg_episodes), reward,
         out / f"behaviour_{style}_ddpg", progress=False,

@@ -1,6 +1,6 @@
-"""DDPG on the vector env against one ego: `make train`'s DDPG stage at several `n_envs` and updates.
+"""DDPG on the vector env against one ego: the shipped road's DDPG stage at several `n_envs` and updates.
 
-Each run is `make train`'s DDPG stage (its `[ddpg]` settings, GIRL's reward and γ from a trained run's
+Each run is configs/shipped.toml's DDPG stage (its `[ddpg]` settings, GIRL's reward and γ from a trained run's
 `girl.json`) with the egos and updates given, then its policy from 30, 50, 60 and 70 km/h on the
 default road (`sumo_net.success`). Per run: training episodes and greedy checks, env steps (training
 over all egos, greedy over all starts), the first and tenth greedy success from every start (episodes
@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agent.actor import DDPGPolicy
 from agent.ddpg import DDPGConfig, train_ddpg
 from apprentice.config import load_config
-from apprentice.pipeline import DEFAULT_CONFIG
+from apprentice.pipeline import SHIPPED_CONFIG
 from irl.reward import Reward
 from irl.reward_fit import girl_gamma
 from sumo_net.env import StopSignEnv
@@ -58,7 +58,7 @@ def drives(policy: DDPGPolicy) -> list[tuple[float, str, float, bool]]:
 
 def one_run(trained: Path, settings: dict[str, Any]) -> dict[str, Any]:
     """`make train`'s DDPG stage with `settings` over its `[ddpg]`; what the module docstring lists."""
-    section = load_config(DEFAULT_CONFIG)["ddpg"]
+    section = load_config(SHIPPED_CONFIG)["ddpg"]
     gamma = girl_gamma(trained / "girl.json")
     config = DDPGConfig(**{"gamma": gamma, **section, **settings})
     with tempfile.TemporaryDirectory() as out:

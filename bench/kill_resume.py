@@ -1,6 +1,7 @@
 """`make train` killed at random moments: does `--resume` end with the same `summary.csv` every time?
 
-One uninterrupted `make train` (default config) into a fresh folder gives the reference summary. Then,
+One uninterrupted `make train CONFIG=configs/shipped.toml` (the shipped road) into a fresh folder gives
+the reference summary. Then,
 for each seed, a fresh run is started, killed with SIGKILL at a moment drawn uniformly over the
 reference's wall time, and `apprentice train all --resume` finishes it; its `summary.csv` must equal
 the reference byte for byte. Writes bench/kill_resume.md and .json.
@@ -24,11 +25,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 HERE = Path(__file__).resolve().parent
-CONFIG = ROOT / "configs" / "default.toml"
+CONFIG = ROOT / "configs" / "shipped.toml"
 
 
 def train(run: Path, resume: bool = False) -> subprocess.Popen:
-    """`apprentice train all` on the default config into `run`, output discarded."""
+    """`apprentice train all` on configs/shipped.toml into `run`, output discarded."""
     command = [sys.executable, "-m", "apprentice.cli", "train", "all", "--config", str(CONFIG)]
     command += ["--run", str(run), *(["--resume"] if resume else [])]
     env = dict(os.environ, PYTHONPATH=str(ROOT))

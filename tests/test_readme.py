@@ -1,5 +1,5 @@
 """The README's example runs as written: the python block of its "An example" section, on the small
-trained run of `tests/conftest.py` (its girl.json and its expert's policy in place of runs/default's)."""
+trained run of `tests/conftest.py` (its girl.json and its expert's policy in place of runs/family_rules')."""
 
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ def _example() -> str:
 
 def test_the_readme_example_drives_an_episode_to_its_end(run, capsys) -> None:
     code = _example()
-    assert "runs/default/girl.json" in code and "runs/default/ddpg/ddpg_policy.pt" in code
-    code = code.replace("runs/default/girl.json", str(run / "girl.json"))
-    code = code.replace("runs/default/ddpg/ddpg_policy.pt", str(run / "expert_policy.npz"))
+    assert "runs/family_rules/girl.json" in code and "runs/family_rules/ddpg/ddpg_policy.pt" in code
+    code = code.replace("runs/family_rules/girl.json", str(run / "girl.json"))
+    code = code.replace("runs/family_rules/ddpg/ddpg_policy.pt", str(run / "expert_policy.npz"))
     namespace: dict = {}
     try:
         exec(compile(code, "README.md", "exec"), namespace)

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from apprentice.config import defaults, load_config, scenario_folders
-from apprentice.pipeline import DEFAULT_CONFIG, Run
+from apprentice.pipeline import SHIPPED_CONFIG, Run
 from sumo_net import DEFAULT_SCENARIO
 from sumo_net.errors import InputError
 from sumo_net.family import FamilySpec
@@ -17,7 +17,7 @@ from sumo_net.road_cache import layout_key
 
 def test_the_default_scenario_section_is_as_before():
     assert defaults()["scenario"] == {"path": ""}
-    config = load_config(DEFAULT_CONFIG)
+    config = load_config(SHIPPED_CONFIG)
     assert json.dumps(config["scenario"], sort_keys=True) == '{"path": ""}'
     assert scenario_folders(config["scenario"]) == [DEFAULT_SCENARIO.resolve()]
 
