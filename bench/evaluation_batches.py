@@ -2,7 +2,7 @@
 time: wall, episode and CPU seconds on 1 and 2 workers, the two paths alternating, and whether their
 tables are byte-identical.
 
-    python bench/evaluation_batches.py --run runs/default --repeats 3 [--policies sumo,expert]
+    python bench/evaluation_batches.py --run runs/shipped --repeats 3 [--policies sumo,expert]
 
 The single path is the same evaluation with each batch policy wrapped in `OneAtATime` (no
 `act_batch`), so both paths run in this checkout on the same machine, back to back. CPU seconds
@@ -90,7 +90,7 @@ def compare(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", type=Path, default=Path("runs/default"), help="a trained run folder")
+    parser.add_argument("--run", type=Path, default=Path("runs/shipped"), help="a trained run folder")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--policies", help="comma-separated (default: the run's, as evaluate's)")

@@ -15,10 +15,10 @@ episodes):
    configs/families/unseen.toml: approaches to 900 m, limits to 90 km/h, cars to 1900 kg, starts
    30-90 km/h), SUMO's driver beside.
 
-    apprentice train demos --config configs/default.toml          # runs/default/demos.csv
+    apprentice train demos --config configs/shipped.toml          # runs/shipped/demos.csv
     apprentice train demos --config configs/family.toml           # runs/family/demos.csv (12 roads)
     apprentice train demos --config <family.toml with n = 50, name = "family50">
-    python bench/expert_family.py --shipped runs/default/demos.csv --family12 runs/family/demos.csv \
+    python bench/expert_family.py --shipped runs/shipped/demos.csv --family12 runs/family/demos.csv \
         --family50 runs/family50/demos.csv
 
 Writes bench/expert_family.md and bench/expert_family.json.

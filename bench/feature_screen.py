@@ -1,13 +1,13 @@
 """Which reward features make the SUMO demonstrator stationary? GIRL's scale-free residual per candidate.
 
 For each candidate (ϕ1 the stop bump of every set, ϕ2 and ϕ3 varied), GIRL's Jacobian at θ_E on the
-default demonstrations (`make train`'s: 150 episodes, `demos` gradients) and on 250 fresh rollouts of
+shipped road's demonstrations (configs/shipped.toml's: 150 episodes, `demos` gradients) and on 250 fresh rollouts of
 θ_E from 5 start speeds with a baseline each (`rollouts`), and the scale-free residual min ‖Ĵω‖ over the
 simplex on unit-norm columns (`irl.girl.GirlResult.scale_free_residual`: 0 when some ω makes θ_E
 exactly stationary, 1 when none beats one feature). A reward learner can only be as good as its
 features are here. Writes bench/feature_screen.md.
 
-    python bench/feature_screen.py [--run runs/default]
+    python bench/feature_screen.py [--run runs/shipped]
 """
 
 from __future__ import annotations
@@ -130,14 +130,14 @@ def sources(run: Path, workers: int):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", type=Path, default=Path("runs/default"))
+    parser.add_argument("--run", type=Path, default=Path("runs/shipped"))
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     policy, data = sources(args.run, args.workers)
     lines = [
         "# Reward features: how stationary can any ω make the SUMO demonstrator?",
         "",
-        f"`python bench/feature_screen.py --run {args.run}` (`make train`'s demonstrations and θ_E). "
+        f"`python bench/feature_screen.py --run {args.run}` (the shipped road's demonstrations and θ_E). "
         "Scale-free residual min ‖Ĵω‖ on unit-norm Jacobian columns (0: some ω makes θ_E stationary; "
         "1: none beats one feature) and the ω̃ that attains it (stop · speed · comfort, on unit-norm "
         "columns). ϕ1 is the stop bump of every set.",

@@ -1,4 +1,5 @@
-"""What the pipeline costs: `make train` stage by stage, REINFORCE and DDPG to convergence, GIRL and the
+"""What the pipeline costs on the shipped road (configs/shipped.toml, so that `make bench` stays the
+size it was measured at): the pipeline stage by stage, REINFORCE and DDPG to convergence, GIRL and the
 MLE fit, and the evaluation batch on 1 and 2 workers. Used by `bench/run.py` (`make bench`)."""
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import pandas as pd
 from apprentice.config import load_config
 from apprentice.evaluation.batch import DEFAULT_BATCH
 from apprentice.pipeline import (
-    DEFAULT_CONFIG,
+    SHIPPED_CONFIG,
     Run,
     stage_ddpg,
     stage_names,
@@ -29,16 +30,16 @@ from irl.girl_inputs import GIRL_GAMMA, girl_inputs
 
 
 def make_train(folder: Path) -> dict[str, float]:
-    """`make train`'s pipeline (the default config) into `folder`: seconds per stage and in all."""
+    """The shipped road's pipeline (`make train CONFIG=configs/shipped.toml`) into `folder`: seconds per stage and in all."""
     start = time.perf_counter()
-    train(DEFAULT_CONFIG, list(stage_names()), run_dir=folder, force=True)
+    train(SHIPPED_CONFIG, list(stage_names()), run_dir=folder, force=True)
     total = time.perf_counter() - start
     record = json.loads((folder / "stages.json").read_text())
     return {**{stage: record[stage]["seconds"] for stage in stage_names()}, "total": total}
 
 
 def convergence(trained: Path, seed: int, folder: Path) -> dict[str, Any]:
-    """REINFORCE (from θ_E) and DDPG (from scratch) on `trained`'s GIRL reward, with the default config's
+    """REINFORCE (from θ_E) and DDPG (from scratch) on `trained`'s GIRL reward, with the shipped config's
     settings and this seed: wall time, environment steps and iterations or episodes until each stops.
 
     REINFORCE stops at its convergence rule; DDPG at its stop rule (`agent.ddpg_stop`) or its maximum.
@@ -51,7 +52,7 @@ def convergence(trained: Path, seed: int, folder: Path) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     for name in ("girl.json", "expert_policy.npz"):
         shutil.copyfile(trained / name, folder / name)
-    config = load_config(DEFAULT_CONFIG)
+    config = load_config(SHIPPED_CONFIG)
     config["reinforce"]["seed"] = config["ddpg"]["seed"] = seed
     run = Run(folder, config)
     start = time.perf_counter()

@@ -3,7 +3,7 @@ workers each (2 local processes; 2 actors of a local Ray with 2 CPUs), the same 
 and the wall times' ratio. Ray starts before the timing, as a cluster already running would
 (`ray start --head`); its start is measured apart.
 
-    python bench/ray_backend.py --run runs/default     # this piece alone; `make bench` runs it too
+    python bench/ray_backend.py --run runs/shipped     # this piece alone; `make bench` runs it too
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ success, sign runs, each behaviour gap to SUMO's driver (`apprentice.evaluation.
 return against the optimum's under the recovered reward at GIRL's γ (the discount it was recovered and
 planned at) on the cases both ran, against issue #24's targets.
 
-    python bench/reward_roads.py runs/family runs/default [--workers 2]
+    python bench/reward_roads.py runs/family_rules runs/shipped [--workers 2]
 
 Writes each run's section of bench/reward_roads.md (between its `marks`; a rerun on a folder replaces
 only that section, the others and the prose stay) and its entry of bench/reward_roads.json.

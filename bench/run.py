@@ -1,6 +1,7 @@
 """`make bench`: the project's speed figures, measured side by side in one run, as ratios.
 
-First `make train`'s pipeline runs into a temporary run folder (its stage times are the first figures);
+First the shipped road's pipeline (`make train CONFIG=configs/shipped.toml`, `bench/pipeline_cost.py`)
+runs into a temporary run folder (its stage times are the first figures);
 its policies and reward then serve the rest: the env with a constant pedal and with the trained DDPG
 acting against a raw libsumo loop, resets, rollout-pool and evaluation-batch scaling, the evaluation
 batch on a local Ray against the local pool (when Ray is installed; `bench/ray_backend.py`), GIRL and
@@ -164,7 +165,7 @@ def markdown(results: dict[str, Any]) -> str:
         "",
         *table(("measure", "value", "target"), speed_rows(results)),
         "",
-        "## `make train`, stage by stage (s)",
+        "## `make train CONFIG=configs/shipped.toml`, stage by stage (s)",
         "",
         *table(
             (*names, "total"),

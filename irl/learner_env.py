@@ -1,6 +1,6 @@
 """The registered env's entry points: `sumo_net/StopSign-v0` with a learner's reward and observation.
 
-    gym.make("sumo_net/StopSign-v0", reward="runs/default/girl.json", observation="features")
+    gym.make("sumo_net/StopSign-v0", reward="runs/shipped/girl.json", observation="features")
     gym.make_vec("sumo_net/StopSign-v0", num_envs=16, reward="paper", observation="features")
 
 Options (both also for `gym.make_vec`'s native vector env; every other keyword goes to the env):

@@ -2,7 +2,7 @@
 
     from stable_baselines3 import SAC
     from stable_baselines3.common.vec_env import VecMonitor
-    vector = gym.make_vec(ENV_ID, num_envs=16, reward="runs/default/girl.json",
+    vector = gym.make_vec(ENV_ID, num_envs=16, reward="runs/shipped/girl.json",
                           observation="features", autoreset_mode="Disabled")
     model = SAC("MlpPolicy", VecMonitor(SB3VecEnv(vector)))
 

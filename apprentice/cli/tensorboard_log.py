@@ -1,6 +1,6 @@
-"""`apprentice tensorboard --run runs/default`: the run's learning curves as TensorBoard event files.
+"""`apprentice tensorboard --run runs/family_rules`: the run's learning curves as TensorBoard event files.
 
-    apprentice tensorboard --run runs/default && tensorboard --logdir runs/
+    apprentice tensorboard --run runs/family_rules && tensorboard --logdir runs/
 
 REINFORCE's and DDPG's CSV logs become scalars under `<run>/tensorboard/` (`apprentice.report.
 tensorboard`); needs the `tensorboard` extra. A run folder without either log is one line, exit code 2.

@@ -3,7 +3,7 @@ trials, each with its own config; everything is checked before anything is writt
 
     [sweep]
     name = "seeds_styles"        # the trials go to runs/<name>/<trial>/
-    base = "../default.toml"     # the config every trial starts from (relative to this file)
+    base = "../shipped.toml"     # the config every trial starts from (relative to this file)
     batch = ""                   # the evaluation batch ("": configs/batches/default.toml)
     parallel = 2                 # trials at once (local: processes; ray: at most this many tasks)
     backend = "local"            # local | ray: where the trials run
