@@ -33,7 +33,7 @@ from sumo_net.errors import InputError
 from sumo_net.files import atomic_write, locked, remove_partials, write_csv, write_json
 from sumo_net.pools import Backend, use_backend
 
-DEFAULT_CONFIG = CONFIGS / "family_rules.toml"  # `make train`: the rules-as-terms reward on a road family
+DEFAULT_CONFIG = CONFIGS / "family_rules.toml"  # `make train`: the rules as reward terms, on a family
 SHIPPED_CONFIG = CONFIGS / "shipped.toml"  # the same pipeline on the shipped single road
 
 

@@ -250,8 +250,9 @@ def style_round_trip(
 ) -> StyleTrip:
     """demos → θ_E → GIRL on reward `features` (rollouts of θ_E, a baseline per start; `objective` of
     `irl.girl.reward_weights`) → REINFORCE from θ_E, DDPG from scratch with the shipped road's
-    settings (configs/shipped.toml's `[ddpg]`; `budgets`: their iterations and episodes at most) and the exact optimum, each driven greedily
-    from `GRID_KMH` and from the good demonstrations' own starts."""
+    settings (configs/shipped.toml's `[ddpg]`; `budgets`: their iterations and episodes at most) and
+    the exact optimum, each driven greedily from `GRID_KMH` and from the good demonstrations' own
+    starts."""
     iterations, ddpg_episodes = budgets
     demos, good = make_demos(pool, style, 150, seed)
     expert = fit_expert(demos, "good").policy

@@ -1,11 +1,11 @@
 """DDPG on the vector env against one ego: the shipped road's DDPG stage at several `n_envs` and updates.
 
-Each run is configs/shipped.toml's DDPG stage (its `[ddpg]` settings, GIRL's reward and γ from a trained run's
-`girl.json`) with the egos and updates given, then its policy from 30, 50, 60 and 70 km/h on the
-default road (`sumo_net.success`). Per run: training episodes and greedy checks, env steps (training
-over all egos, greedy over all starts), the first and tenth greedy success from every start (episodes
-and env steps), whether and where the stop rule fired, wall and CPU seconds. `n_envs = 1`,
-`gradient_steps = 1` is the single-env DDPG before the vector env, number for number.
+Each run is configs/shipped.toml's DDPG stage (its `[ddpg]` settings, GIRL's reward and γ from a trained
+run's `girl.json`) with the egos and updates given, then its policy from 30, 50, 60 and 70 km/h on the
+default road (`sumo_net.success`). Per run: training episodes and greedy checks, env steps (training over
+all egos, greedy over all starts), the first and tenth greedy success from every start (episodes and env
+steps), whether and where the stop rule fired, wall and CPU seconds. `n_envs = 1`, `gradient_steps = 1`
+is the single-env DDPG before the vector env, number for number.
 
     python bench/ddpg_vector.py RUN_FOLDER OUT.jsonl '{"n_envs": 4, "gradient_steps": 4}' ...
 """

@@ -9,9 +9,10 @@ of roads its R² falls well below the shipped road's. This study separates the t
 - the linear class is too narrow: then a flexible function of the same observation fits far better.
 
 It fits, on the same good episodes and the same 80/20 split by episode: the linear expert (the fit
-configs/shipped.toml makes, scored on the held-out episodes), a linear fit per road (its own θ on each road, in
-sample: the best any one θ can do on that road), and a small MLP (2 × 128 tanh, Adam) on the observation
-and the 9 features. It reports held-out R², and the linear fit's squared error by driving regime.
+configs/shipped.toml makes, scored on the held-out episodes), a linear fit per road (its own θ on each
+road, in sample: the best any one θ can do on that road), and a small MLP (2 × 128 tanh, Adam) on the
+observation and the 9 features. It reports held-out R², and the linear fit's squared error by driving
+regime.
 Writes bench/expert_ceiling.md.
 
     apprentice train demos --config configs/family.toml     # runs/family/demos.csv

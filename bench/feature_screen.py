@@ -1,10 +1,10 @@
 """Which reward features make the SUMO demonstrator stationary? GIRL's scale-free residual per candidate.
 
 For each candidate (ϕ1 the stop bump of every set, ϕ2 and ϕ3 varied), GIRL's Jacobian at θ_E on the
-shipped road's demonstrations (configs/shipped.toml's: 150 episodes, `demos` gradients) and on 250 fresh rollouts of
-θ_E from 5 start speeds with a baseline each (`rollouts`), and the scale-free residual min ‖Ĵω‖ over the
-simplex on unit-norm columns (`irl.girl.GirlResult.scale_free_residual`: 0 when some ω makes θ_E
-exactly stationary, 1 when none beats one feature). A reward learner can only be as good as its
+shipped road's demonstrations (configs/shipped.toml's: 150 episodes, `demos` gradients) and on 250 fresh
+rollouts of θ_E from 5 start speeds with a baseline each (`rollouts`), and the scale-free residual min
+‖Ĵω‖ over the simplex on unit-norm columns (`irl.girl.GirlResult.scale_free_residual`: 0 when some ω
+makes θ_E exactly stationary, 1 when none beats one feature). A reward learner can only be as good as its
 features are here. Writes bench/feature_screen.md.
 
     python bench/feature_screen.py [--run runs/shipped]
@@ -137,7 +137,7 @@ def main() -> None:
     lines = [
         "# Reward features: how stationary can any ω make the SUMO demonstrator?",
         "",
-        f"`python bench/feature_screen.py --run {args.run}` (the shipped road's demonstrations and θ_E). "
+        f"`python bench/feature_screen.py --run {args.run}` (the shipped road's demos and θ_E). "
         "Scale-free residual min ‖Ĵω‖ on unit-norm Jacobian columns (0: some ω makes θ_E stationary; "
         "1: none beats one feature) and the ω̃ that attains it (stop · speed · comfort, on unit-norm "
         "columns). ϕ1 is the stop bump of every set.",

@@ -30,7 +30,8 @@ from irl.girl_inputs import GIRL_GAMMA, girl_inputs
 
 
 def make_train(folder: Path) -> dict[str, float]:
-    """The shipped road's pipeline (`make train CONFIG=configs/shipped.toml`) into `folder`: seconds per stage and in all."""
+    """The shipped road's pipeline (`make train CONFIG=configs/shipped.toml`) into `folder`: seconds
+    per stage and in all."""
     start = time.perf_counter()
     train(SHIPPED_CONFIG, list(stage_names()), run_dir=folder, force=True)
     total = time.perf_counter() - start

@@ -1,5 +1,5 @@
 """The README's example runs as written: the python block of its "An example" section, on the small
-trained run of `tests/conftest.py` (its girl.json and its expert's policy in place of runs/family_rules')."""
+trained run of `tests/conftest.py` (its girl.json and its expert's policy in place of make train's)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
     apprentice evaluate --run runs/family_rules [--policies sumo,expert] [--batch B.toml] [--full]
     apprentice report --run runs/family_rules [--out DIR]
-    apprentice replay --run runs/family_rules --policy expert --case seen-a400-v60 [--batch B.toml] [--video]
+    apprentice replay --run runs/shipped --policy expert --case seen-a400-v60 [--batch B.toml] [--video]
 
 Evaluated again into a folder holding a finished evaluation of the same inputs, only the episodes whose
 rows have an error run again (`--full`: all of them; `apprentice.evaluation.rerun`). Bad input (a broken

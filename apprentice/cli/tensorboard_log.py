@@ -1,4 +1,4 @@
-"""`apprentice tensorboard --run runs/family_rules`: the run's learning curves as TensorBoard event files.
+"""`apprentice tensorboard --run RUN`: the run's learning curves as TensorBoard event files.
 
     apprentice tensorboard --run runs/family_rules && tensorboard --logdir runs/
 
