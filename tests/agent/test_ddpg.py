@@ -274,8 +274,8 @@ def test_policy_load_bad_files(tmp_path):
 
 
 @pytest.mark.slow
-def test_make_trains_settings_learn_to_stop_from_30_to_70_kmh(tmp_path):
-    # `make train`'s [ddpg]: the defaults with half the episodes from random starts at 30–70 km/h
+def test_the_shipped_roads_settings_learn_to_stop_from_30_to_70_kmh(tmp_path):
+    # configs/shipped.toml's [ddpg]: the defaults with half the episodes from random starts at 30–70 km/h
     result = train_ddpg(DDPGConfig(random_starts=0.5), PAPER_REWARD, tmp_path, progress=False)
     assert result.solved_episode is not None
     speeds = (30, 50, 60, 70)
