@@ -84,6 +84,15 @@ def checked_drivers(path: Path, demos: DemoSet, k: int | None) -> np.ndarray:
 
 def cluster(demos_path: Path, settings: ClusterSettings, workers: int) -> dict[str, Any]:
     """intentions.json's content for the set at `demos_path` (checked first, module docstring)."""
+    units, gradients_seconds = gradients(demos_path, settings, workers)
+    return clustering(units, settings, gradients_seconds)
+
+
+def gradients(
+    demos_path: Path, settings: ClusterSettings, workers: int
+) -> tuple[list[DriverTerms], float]:
+    """The set checked (module docstring), then each driver's expert and GIRL terms, and their wall
+    seconds: the costly half of `cluster`, apart so that a study can keep it across trials."""
     demos = DemoSet.load(demos_path)
     check_recorded_scenario(demos_path, demos.meta)
     drivers = checked_drivers(demos_path, demos, settings.k)
@@ -92,7 +101,13 @@ def cluster(demos_path: Path, settings: ClusterSettings, workers: int) -> dict[s
         units = driver_terms(
             demos, drivers, settings.features, settings.source, pool, settings.seed, settings.rollouts
         )
-    gradients_seconds = time.perf_counter() - start
+    return units, time.perf_counter() - start
+
+
+def clustering(
+    units: list[DriverTerms], settings: ClusterSettings, gradients_seconds: float = float("nan")
+) -> dict[str, Any]:
+    """intentions.json's content from the drivers' terms: the EM (K given or chosen), the intervals."""
     start, cpu = time.perf_counter(), time.process_time()
     fit, bics = select([driver_gradient(u.terms) for u in units], settings.k_max, settings.k)
     intervals = None
