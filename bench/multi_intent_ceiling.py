@@ -11,8 +11,10 @@ same sets (3 styles × 10 drivers × 10 episodes, `bench.multi_intent.mixed_set`
 3. the experts: each driver's θ_i (9 parameters), standardised;
 4. the drivers' own ω: argmin_ω L_i(ω) on the simplex grid (`irl.multi_intent.statistic`, one driver
    alone), stop weight only and all of ω;
-5. the EM itself (`irl.multi_intent.em`, φ-scaled as `select` does) at each K = 1..6, with BIC and ICL
-   (BIC + 2 × the responsibilities' entropy, Biernacki, Celeux & Govaert 2000).
+5. the EM itself on the simplex grid (`irl.multi_intent.grid_em`, φ-scaled as `select` does) at each
+   K = 1..6, with BIC and ICL (BIC + 2 × the responsibilities' entropy, Biernacki, Celeux & Govaert
+   2000), for four likelihoods of Ĵ_i: the shipped diagonal Σ_i(ω); Σ-GIRL's full Σ_i(ω); the full
+   one shrunk 0.3 toward its diagonal; the diagonal one shrunk 0.3 toward the drivers' mean.
 
 Stages 1–4 are scored twice: k-means with K = 3 given (best inertia of 30 k-means++ starts; ARI), and a
 supervised bound, the leave-one-driver-out nearest-centroid accuracy with the true labels (what any
@@ -23,7 +25,9 @@ reused across runs.
     python bench/multi_intent_ceiling.py [--seeds 0 1 2] [--features smooth] [--rollouts 100]
         [--source rollouts] [--expert-episodes 10] [--workers 2]
 
-Writes bench/multi_intent_ceiling.md and .json.
+        [--name multi_intent_ceiling]
+
+Writes bench/<name>.md and .json.
 """
 
 from __future__ import annotations
@@ -139,21 +143,59 @@ def representations(path: Path, units: list, args: argparse.Namespace, seed: int
     }
 
 
-def em_rows(units: list, styles: np.ndarray) -> list[dict]:
-    """Stage 5: the EM at each K = 1..6 on the φ-scaled statistics: ARI, BIC and ICL."""
-    from irl.cluster_agreement import adjusted_rand_index
-    from irl.multi_intent import dispersion, driver_gradient, em, scaled, simplex_grid
+def full_statistic(terms: list[np.ndarray], omegas: np.ndarray, shrink: float) -> np.ndarray:
+    """L_i(ω) (n, M) with Σ_i(ω) the full (d, d) covariance of the mean of ĝ_n = term_n ω (Σ-GIRL's
+    own form; estimable from the rollouts' N = 100 > d = 9), shrunk toward its diagonal by `shrink`."""
+    out = np.empty((len(terms), len(omegas)))
+    for i, t in enumerate(terms):
+        g = np.einsum("ndq,mq->mnd", t, omegas)  # (M, N, d)
+        mean = g.mean(axis=1)
+        centred = g - mean[:, None, :]
+        cov = np.einsum("mnd,mne->mde", centred, centred) / (len(t) - 1) / len(t)
+        diagonal = np.einsum("mdd->md", cov)
+        cov = (1.0 - shrink) * cov + shrink * diagonal[:, :, None] * np.eye(cov.shape[1])
+        cov += 1e-12 * diagonal.max(axis=1)[:, None, None] * np.eye(cov.shape[1])
+        out[i] = np.einsum("md,md->m", mean, np.linalg.solve(cov, mean[..., None])[..., 0])
+    return out
+
+
+def statistics(units: list) -> dict[str, np.ndarray]:
+    """Stage 5's likelihoods: name → the table (n, M) of L_i on the simplex grid, before φ."""
+    from dataclasses import replace
+
+    from irl.multi_intent import driver_gradient, simplex_grid, statistic
 
     gradients = [driver_gradient(u.terms) for u in units]
     grid = simplex_grid(gradients[0].jacobian.shape[1])
-    phi = dispersion(gradients, grid)
+    pooled = np.mean([g.covariance for g in gradients], axis=0)
+    shrunk = [replace(g, covariance=0.7 * g.covariance + 0.3 * pooled) for g in gradients]
+    terms = [u.terms for u in units]
+    return {
+        "diagonal Σ_i (shipped)": statistic(gradients, grid),
+        "full Σ_i": full_statistic(terms, grid, 0.0),
+        "full Σ_i, 0.3 toward its diagonal": full_statistic(terms, grid, 0.3),
+        "diagonal Σ_i, 0.3 toward the drivers' mean": statistic(shrunk, grid),
+    }
+
+
+def em_rows(units: list, styles: np.ndarray) -> list[dict]:
+    """Stage 5: the EM on the grid (`irl.multi_intent.grid_em`, each table divided by its φ as
+    `select` does) at each K = 1..6: ARI, BIC and ICL."""
+    from irl.cluster_agreement import adjusted_rand_index
+    from irl.multi_intent import grid_em, posterior
+
+    d, q = units[0].terms.shape[1:]
     rows = []
-    for k in range(1, 7):
-        fit = em(scaled(gradients, phi), k, grid)
-        z = fit.responsibilities
-        entropy = float(-np.sum(z * np.log(np.maximum(z, 1e-300))))
-        rows.append({"K": k, "ARI": adjusted_rand_index(z.argmax(axis=1), styles), "BIC": fit.bic,
-                     "ICL": fit.bic + 2.0 * entropy, "φ": phi})  # fmt: skip
+    for name, table in statistics(units).items():
+        phi = max(1.0, float(table.min(axis=1).mean()) / max(d - q + 1, 1))
+        for k in range(1, 7):
+            indices, priors, log_likelihood, _ = grid_em(table / phi, k)
+            z = posterior(table / phi, indices, priors)
+            bic = -2.0 * log_likelihood + (k * q - 1) * np.log(len(units))
+            entropy = float(-np.sum(z * np.log(np.maximum(z, 1e-300))))
+            ari = adjusted_rand_index(z.argmax(axis=1), styles)
+            rows.append({"likelihood": name, "K": k, "ARI": ari, "BIC": bic,
+                         "ICL": bic + 2.0 * entropy, "φ": phi})  # fmt: skip
     return rows
 
 
@@ -176,17 +218,32 @@ def run_seed(seed: int, args: argparse.Namespace) -> dict:
     return {"seed": seed, "stages": stages, "em": [{"seed": seed, **r} for r in em_rows(units, styles)]}
 
 
-def write_report(results: list[dict], command: str) -> None:
-    """bench/multi_intent_ceiling.md (dated, with the commit) and .json."""
+def em_summary(results: list[dict]) -> pd.DataFrame:
+    """Per seed and likelihood: φ, the ARI with K = 3 given, and K and ARI chosen by BIC and by ICL."""
+    rows = []
+    for (seed, name), group in pd.DataFrame([e for r in results for e in r["em"]]).groupby(
+        ["seed", "likelihood"], sort=False
+    ):
+        by_bic, by_icl = group.loc[group["BIC"].idxmin()], group.loc[group["ICL"].idxmin()]
+        rows.append({
+            "seed": seed, "likelihood": name, "φ": group["φ"].iloc[0],
+            "ARI, K = 3 given": group.loc[group["K"] == 3, "ARI"].iloc[0],
+            "K by BIC": int(by_bic["K"]), "its ARI": by_bic["ARI"],
+            "K by ICL": int(by_icl["K"]), "ARI ": by_icl["ARI"],
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def write_report(results: list[dict], command: str, name: str) -> None:
+    """bench/<name>.md (dated, with the commit) and .json."""
     from apprentice.report.blocks import markdown_table
     from bench.multi_intent import head_commit
 
-    (HERE / "multi_intent_ceiling.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
+    (HERE / f"{name}.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
     stages = pd.DataFrame([s for r in results for s in r["stages"]])
     order = stages["representation"].unique()
     wide = stages.pivot(index="representation", columns="seed").reindex(order)
     wide.columns = [f"{metric[:7]} seed {seed}" for metric, seed in wide.columns]
-    em = pd.DataFrame([e for r in results for e in r["em"]])
     text = [
         "# Multi-intent GIRL: how separable the styles are, stage by stage (issue 29)", "",
         f"`{command}` — {time.strftime('%Y-%m-%d')}, commit {head_commit()}, 2 cores shared with "
@@ -194,10 +251,11 @@ def write_report(results: list[dict], command: str) -> None:
         "k-means ARI with K = 3 given, `nearest` the leave-one-driver-out nearest-centroid accuracy "
         "with the true labels.", "",
         markdown_table(wide.reset_index()), "",
-        "The EM (φ-scaled, `irl.multi_intent.em`) at each K: ARI, BIC and ICL.", "",
-        markdown_table(em), "",
+        "The EM on the grid (`irl.multi_intent.grid_em`, each likelihood divided by its φ) at "
+        f"K = 1..6, per likelihood of Ĵ_i (every K's ARI, BIC and ICL: bench/{name}.json).", "",
+        markdown_table(em_summary(results)), "",
     ]  # fmt: skip
-    (HERE / "multi_intent_ceiling.md").write_text("\n".join(text))
+    (HERE / f"{name}.md").write_text("\n".join(text))
 
 
 def main() -> None:
@@ -208,13 +266,14 @@ def main() -> None:
     parser.add_argument("--source", default="rollouts")
     parser.add_argument("--expert-episodes", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--name", default="multi_intent_ceiling", help="bench/<name>.md and .json")
     args = parser.parse_args()
     WORK.mkdir(parents=True, exist_ok=True)
     command = "python bench/multi_intent_ceiling.py " + " ".join(sys.argv[1:])
     results = []
     for seed in args.seeds:
         results.append(run_seed(seed, args))
-        write_report(results, command)
+        write_report(results, command, args.name)
         print(seed, pd.DataFrame(results[-1]["stages"]).round(3).to_string(), flush=True)
 
 

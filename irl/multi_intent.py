@@ -126,19 +126,26 @@ def em(drivers: list[DriverGradient], k: int, grid: np.ndarray, seed: int = 0) -
     if not 1 <= k <= len(drivers):
         raise ValueError(f"K = {k} intentions needs 1 ≤ K ≤ {len(drivers)} (the number of drivers)")
     table = statistic(drivers, grid)  # (n, M)
+    indices, priors, _, iterations = grid_em(table, k, seed)
+    responsibilities = posterior(table, indices, priors)
+    weights = np.array([polish(drivers, grid[j], responsibilities[:, c])
+                        for c, j in enumerate(indices)])  # fmt: skip
+    return mixture(drivers, weights, priors, iterations)
+
+
+def grid_em(table: np.ndarray, k: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """The best of `RESTARTS` EM runs on a table (n, M) of L_i at M grid points, each ω_k a grid point:
+    (grid index of each ω_k (K,), α (K,), ℓ, iterations). The first start is `_spread`, the others
+    K random drivers' own best points."""
     rng = np.random.default_rng(seed)
     own_best = table.argmin(axis=1)
     best = None
     for restart in range(RESTARTS if k > 1 else 1):
-        starts = rng.choice(len(drivers), size=k, replace=False) if restart else _spread(table, k)
+        starts = rng.choice(len(table), size=k, replace=False) if restart else _spread(table, k)
         fit = _em_on_grid(table, own_best[starts])
         if best is None or fit[2] > best[2]:
             best = fit
-    indices, priors, _, iterations = best
-    responsibilities = _posterior(table, indices, priors)
-    weights = np.array([polish(drivers, grid[j], responsibilities[:, c])
-                        for c, j in enumerate(indices)])  # fmt: skip
-    return mixture(drivers, weights, priors, iterations)
+    return best
 
 
 def _spread(table: np.ndarray, k: int) -> np.ndarray:
@@ -160,7 +167,7 @@ def _em_on_grid(table: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.
     iteration = 0
     while iteration < EM_ITERATIONS:
         iteration += 1
-        z = _posterior(table, indices, priors)
+        z = posterior(table, indices, priors)
         priors = np.maximum(z.mean(axis=0), 1e-12)
         indices = np.argmin(z.T @ table, axis=1)
         current = _log_likelihood(table[:, indices], priors)
@@ -170,7 +177,7 @@ def _em_on_grid(table: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.
     return indices, priors, current, iteration
 
 
-def _posterior(table: np.ndarray, indices: np.ndarray, priors: np.ndarray) -> np.ndarray:
+def posterior(table: np.ndarray, indices: np.ndarray, priors: np.ndarray) -> np.ndarray:
     """Responsibilities z (n, K) from L at each ω_k's grid point (the E-step)."""
     logits = np.log(priors)[None, :] - 0.5 * table[:, indices]
     return np.exp(logits - logsumexp(logits, axis=1, keepdims=True))
@@ -202,7 +209,7 @@ def mixture(
 ) -> Mixture:
     """The `Mixture` at given ω (K, q) and α (K,): one E-step for the responsibilities, ℓ and BIC."""
     statistics = statistic(drivers, weights)
-    responsibilities = _posterior(statistics, np.arange(len(priors)), priors)
+    responsibilities = posterior(statistics, np.arange(len(priors)), priors)
     log_likelihood = _log_likelihood(statistics, priors)
     k, q = weights.shape
     bic = -2.0 * log_likelihood + (k * q - 1) * np.log(len(drivers))
