@@ -58,10 +58,11 @@ def cached_units(path: Path, features: str, source: str, rollouts: int | None, s
     """Each driver's expert and GIRL terms (`irl.intent_fit.gradients`), cached beside the set."""
     from irl.intent_fit import ClusterSettings, gradients
 
-    cache = WORK / f"units_{seed}_{features}_{source}_{rollouts}.pkl"
+    cache = WORK / f"units_{seed}_{features.replace(',', '+')}_{source}_{rollouts}.pkl"
     if cache.is_file():
         return pickle.loads(cache.read_bytes())[0]
-    settings = ClusterSettings(features, source, rollouts, seed=seed)
+    spec = tuple(features.split(",")) if "," in features else features
+    settings = ClusterSettings(spec, source, rollouts, seed=seed)
     units, seconds = gradients(path, settings, workers)
     cache.write_bytes(pickle.dumps((units, seconds)))
     return units
@@ -154,7 +155,7 @@ def full_statistic(terms: list[np.ndarray], omegas: np.ndarray, shrink: float) -
         cov = np.einsum("mnd,mne->mde", centred, centred) / (len(t) - 1) / len(t)
         diagonal = np.einsum("mdd->md", cov)
         cov = (1.0 - shrink) * cov + shrink * diagonal[:, :, None] * np.eye(cov.shape[1])
-        cov += 1e-12 * diagonal.max(axis=1)[:, None, None] * np.eye(cov.shape[1])
+        cov += (1e-12 * diagonal.max() + 1e-300) * np.eye(cov.shape[1])  # a term with no score: L = 0
         out[i] = np.einsum("md,md->m", mean, np.linalg.solve(cov, mean[..., None])[..., 0])
     return out
 
@@ -228,8 +229,8 @@ def em_summary(results: list[dict]) -> pd.DataFrame:
         rows.append({
             "seed": seed, "likelihood": name, "φ": group["φ"].iloc[0],
             "ARI, K = 3 given": group.loc[group["K"] == 3, "ARI"].iloc[0],
-            "K by BIC": int(by_bic["K"]), "its ARI": by_bic["ARI"],
-            "K by ICL": int(by_icl["K"]), "ARI ": by_icl["ARI"],
+            "K by BIC": int(by_bic["K"]), "ARI at BIC's K": by_bic["ARI"],
+            "K by ICL": int(by_icl["K"]), "ARI at ICL's K": by_icl["ARI"],
         })  # fmt: skip
     return pd.DataFrame(rows)
 
@@ -261,7 +262,7 @@ def write_report(results: list[dict], command: str, name: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--features", default="smooth")
+    parser.add_argument("--features", default="smooth", help="a set's name or terms, commas between")
     parser.add_argument("--rollouts", type=int, default=100)
     parser.add_argument("--source", default="rollouts")
     parser.add_argument("--expert-episodes", type=int, default=10)

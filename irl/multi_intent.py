@@ -12,7 +12,8 @@ up to a constant free of ω,
 (the Mahalanobis distance of the gradient of r_ω from 0). It does not change with the scale of ω,
 so it cannot slide onto a small column as ‖Ĵ ω‖² can. Departure (docs/departures.md): Σ_i(ω) is taken
 diagonal, Σ_i(ω)_kk = ωᵀ C_ik ω with C_ik the (q, q) covariance of row k of the mean; a driver's ~10
-episodes cannot estimate the full (d·q)² covariance (rank ≤ N_i − 1 < d).
+episodes cannot estimate the full covariance (rank ≤ N_i − 1 < d), and on 100 rollouts, where it can,
+the full one separates the styles far worse (bench/multi_intent_ceiling.md).
 
 The mixture: driver i has intention k with prior α_k, and p(Ĵ_i | k) ∝ exp(−½ L_i(ω_k)). EM:
 
