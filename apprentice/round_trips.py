@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from agent.ddpg import DDPGConfig, train_ddpg
+from agent.optimum_expert import optimum_expert
 from agent.planner import plan
 from agent.reinforce import ReinforceConfig, train_reinforce
 from apprentice.config import load_config
@@ -35,7 +36,7 @@ from irl.demos.sumo_drivers import generate, plan_episodes
 from irl.expert_fit import fit_expert
 from irl.girl import GirlResult, reward_weights
 from irl.girl_inputs import GIRL_GAMMA, girl_inputs, inputs_from_episodes
-from irl.policy_io import LINEAR, ExpertClass
+from irl.policy_io import LINEAR, ExpertClass, GaussianPolicy
 from irl.policy_parameters import LAST_LAYER, PolicyParameters
 from irl.reward import Reward
 from irl.reward_fit import fit_girl
@@ -43,7 +44,7 @@ from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.files import write_csv
 from sumo_net.metrics import STYLE_METRICS, style_values
 from sumo_net.pools import make_pool
-from sumo_net.ranges import MS_TO_KMH
+from sumo_net.ranges import MS_TO_KMH, seed_stream
 from sumo_net.rollout import Case, RolloutPool, stratified_speeds
 from sumo_net.scenario import Scenario
 from sumo_net.trajectory import Trajectory
@@ -59,6 +60,10 @@ BEHAVIOUR_ROLLOUTS = 250
 """Episodes of each style's θ_E that GIRL gets in the behaviour round trip (50 per start speed)."""
 ROUND_TRIP_BOOTSTRAP = 20
 """Episode-bootstrap resamples for the recovered weights' 5–95 % intervals."""
+ROUND_TRIP_STARTS = ("demos", "optimum")
+"""Where the reward round trip's REINFORCE starts (`reward_round_trip`'s `start`)."""
+OPTIMUM_EPISODES = 150
+"""Episodes of ω*'s noisy exact optimum the `optimum` start is fitted on (as many as the demos)."""
 
 
 @dataclass(frozen=True)
@@ -111,17 +116,19 @@ def reward_round_trip(
     feature_sets: tuple[str, ...] = ("paper", "smooth"),
     parameters: PolicyParameters = LAST_LAYER,
     step: StepSchedule = CONSTANT_STEP,
+    start: str = "demos",
 ) -> pd.DataFrame:
     """ω* → REINFORCE → samples → GIRL → ω̂, for each feature set, the expert (REINFORCE's start) fitted
     in `policy_class` (an MLP's REINFORCE and GIRL both work on its `parameters`), REINFORCE's step
-    size as `step` says (`agent.reinforce.ReinforceConfig.step_size`).
+    size as `step` says (`agent.reinforce.ReinforceConfig.step_size`). `start`: the expert is fitted
+    on 150 demonstrations of SUMO's normal driver (`demos`), or per feature set on ω*'s noisy exact
+    optimum (`optimum`, `optimum_start`): REINFORCE then starts near stationarity.
 
     REINFORCE runs all `iterations` with a baseline per start speed: GIRL assumes a stationary
     expert, and both the convergence rule (which stops at the first plateau) and one baseline for
     all starts (far more gradient noise, `bench/girl_study.md`) leave the policy far from it. The
     samples come from the same start speeds, and GIRL gets a baseline per start speed too."""
-    demos, _ = make_demos(pool, "normal", 150, seed)
-    expert = fit_expert(demos, "good", policy_class=policy_class).policy
+    demos = make_demos(pool, "normal", 150, seed)[0] if start == "demos" else None
     records = []
     for features in feature_sets:
         truth = Reward(np.array(TRUE_WEIGHTS), features)
@@ -129,11 +136,15 @@ def reward_round_trip(
             max_iterations=iterations, distinct_starts=5, stop_when_converged=False, seed=seed,
             parameters=parameters.which, **step.settings(),
         )  # fmt: skip
+        expert = (
+            fit_expert(demos, "good", policy_class=policy_class).policy
+            if demos is not None else optimum_start(pool, truth, config, seed, policy_class)
+        )  # fmt: skip
         policy, log = train_reinforce(config, truth, expert, out / f"round_trip_{features}")
         cases = sample_cases(config, samples)
         starts = np.array([case.initial_speed for case in cases])
         trajectories = pool.run(policy, cases, progress=f"samples ({features})")
-        start = time.perf_counter()
+        girl_clock = time.perf_counter()
         inputs = inputs_from_episodes(trajectories, policy, features, gamma=config.gamma,
                                       parameters=parameters)  # fmt: skip
         result = fit_girl(inputs, config.gamma, ROUND_TRIP_BOOTSTRAP, seed, groups=starts)
@@ -142,18 +153,32 @@ def reward_round_trip(
                 "features": features,
                 "policy": policy_class.policy,
                 "parameters": parameters.which,
+                "start": start,
                 "true": list(TRUE_WEIGHTS),
                 "recovered": result.weights.round(3).tolist(),
                 "interval_5_95": result.intervals.round(3).tolist(),
                 "l2": float(np.linalg.norm(result.weights - truth.weights)),
                 **round_trip_diagnostics(result, truth.weights, log),
-                "girl_seconds": time.perf_counter() - start,
+                "girl_seconds": time.perf_counter() - girl_clock,
                 "reinforce_seconds": float(log["seconds"].sum()),
                 "reinforce_iterations": len(log),
                 "samples": samples,
             }
         )
     return pd.DataFrame.from_records(records)
+
+
+def optimum_start(
+    pool: RolloutPool, truth: Reward, config: ReinforceConfig, seed: int, policy_class: ExpertClass
+) -> GaussianPolicy:
+    """The `optimum` start of `reward_round_trip`: `OPTIMUM_EPISODES` episodes of `truth`'s exact
+    optimum on the shipped road at REINFORCE's γ, starts uniform over its `initial_speeds`, its pedal
+    noise σ, seeds `seed_stream(seed, 20 000 + i)` (neither REINFORCE's nor the samples'), fitted in
+    `policy_class`."""
+    speeds = np.random.default_rng([seed, 20_000]).uniform(*config.initial_speeds, OPTIMUM_EPISODES)
+    cases = [Case(float(v0), seed=seed_stream(seed, 20_000 + i)) for i, v0 in enumerate(speeds)]
+    scenario = Scenario.load(DEFAULT_SCENARIO)
+    return optimum_expert(pool, truth, config.gamma, scenario, cases, config.sigma, policy_class)
 
 
 def sample_cases(config: ReinforceConfig, samples: int) -> list[Case]:

@@ -7,7 +7,7 @@
     python bench/reward_round_trip.py [--seeds 0 1 2] [--iterations 300] [--workers 2]
         [--policy mlp] [--parameters all] [--features smooth] [--samples 5000]
         [--learning-rate 0.002 --decay-after 100 --decay-iterations 20] [--precondition fisher]
-        [--average-from 100]
+        [--average-from 100] [--start optimum]
         [--name NAME]
 
 Another `--iterations` writes bench/reward_round_trip_<iterations>.md and .csv; `--policy mlp` (the
@@ -15,7 +15,9 @@ expert in the MLP class, REINFORCE and GIRL on its last layer) bench/reward_roun
 with `--parameters all` (both on every weight of the network) bench/reward_round_trip_mlp_all[...].md;
 another `--samples` adds `_<samples>s`, other `--seeds` than 0 1 2 `_seeds<a>-<b>`, a step-size decay
 (REINFORCE's Robbins–Monro schedule, `agent.reinforce`) `_decay`, Adam in Fisher-whitened coordinates
-`_fisher`, the mean of the iterates from iteration k `_mean<k>`; `--name` sets the name outright.
+`_fisher`, the mean of the iterates from iteration k `_mean<k>`, REINFORCE started from the expert cloned
+on ω*'s noisy exact optimum (`--start optimum`, `apprentice.round_trips.optimum_start`) `_optimum`;
+`--name` sets the name outright.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ def main() -> None:
         CONSTANT_STEP,
         ROUND_TRIP_ITERATIONS,
         ROUND_TRIP_SAMPLES,
+        ROUND_TRIP_STARTS,
         StepSchedule,
         reward_round_trip,
     )
@@ -64,6 +67,10 @@ def main() -> None:
         "--average-from", type=int, default=0,
         help="the policy is the mean of REINFORCE's iterates from this iteration on (0: the last)",
     )  # fmt: skip
+    parser.add_argument(
+        "--start", choices=ROUND_TRIP_STARTS, default="demos",
+        help="REINFORCE's start: the expert cloned from SUMO's demos, or from ω*'s noisy exact optimum",
+    )  # fmt: skip
     parser.add_argument("--name", help="output name under bench/ (default: from the arguments)")
     parser.add_argument("--logs", help="keep REINFORCE's logs and policies here (default: dropped)")
     args = parser.parse_args()
@@ -79,7 +86,7 @@ def main() -> None:
             out = Path(args.logs or scratch) / str(seed)
             table = reward_round_trip(
                 pool, out, args.iterations, args.samples, seed, policy_class, tuple(args.features),
-                PolicyParameters(args.parameters), step,
+                PolicyParameters(args.parameters), step, args.start,
             )  # fmt: skip
             tables.append(table.assign(seed=seed))
             print(tables[-1].to_string(index=False), flush=True)
@@ -97,6 +104,7 @@ def default_name(args: argparse.Namespace, step) -> str:
     name += "" if args.seeds == [0, 1, 2] else "_seeds" + "-".join(map(str, args.seeds))
     name += "" if step.precondition == CONSTANT_STEP.precondition else f"_{step.precondition}"
     name += f"_mean{step.average_from}" if step.average_from else ""
+    name += "" if args.start == "demos" else f"_{args.start}"
     return name + ("" if step.decay_iterations == 0 else "_decay")
 
 
@@ -107,7 +115,7 @@ def command_line(args: argparse.Namespace) -> str:
         f"{args.iterations} --policy {args.policy} --parameters {args.parameters} --features "
         f"{' '.join(args.features)} --samples {args.samples} --learning-rate {args.learning_rate} "
         f"--decay-after {args.decay_after} --decay-iterations {args.decay_iterations} "
-        f"--precondition {args.precondition} --average-from {args.average_from}"
+        f"--precondition {args.precondition} --average-from {args.average_from} --start {args.start}"
     )
 
 
