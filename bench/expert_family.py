@@ -132,7 +132,9 @@ def outcomes(family12: Path, roads: list[str], cases: list[Case], workers: int) 
 
 
 def stop_checks(family12: Path, workers: int) -> pd.DataFrame:
-    """The stop check's starts on the 12 training roads, as `irl.expert_fit.stop_check` makes them."""
+    """The stop check's speeds and seeds on the 12 training roads, driven as asked: not capped at each
+    road's reach as `irl.expert_fit.stop_check` caps them (`bench/expert_stop_check_fairness.py`
+    drives both)."""
     roads = [str(folder) for folder in scenario_folders(TRAIN_FAMILY, workers=workers)]
     cases = [
         Case(kmh / 3.6, r * len(CHECK_SPEEDS_KMH) + i, road)
