@@ -1,5 +1,6 @@
 """The MLP expert's reward round trips side by side: last layer against every weight, a constant step
-against a Robbins–Monro decay, and why ω̂ misses.
+against a Robbins–Monro decay, REINFORCE from SUMO's demonstrations' clone against from ω*'s optimum's
+clone (`--start optimum`), and why ω̂ misses.
 
 Reads the tables that `bench/reward_round_trip.py --policy mlp` wrote (each run's own .md names its
 command) and writes bench/reward_round_trip_mlp_parameters.md: per run, the median over its seeds of
@@ -24,12 +25,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 HERE = Path(__file__).resolve().parent
 
+OPTIMUM_100 = "optimum's clone, 100 it., η 0.001, mean from 50"
+OPTIMUM_300 = "optimum's clone, η 0.004, τ 20 after 150, mean from 250"
+"""`--start optimum` runs: REINFORCE from the MLP cloned on ω*'s noisy exact optimum."""
 RUNS = {
     "reward_round_trip_mlp_300_2000s.csv": "last layer, η 0.001 constant",
     "reward_round_trip_mlp_300_2000s_decay.csv": "last layer, η 0.002, decay after 100, τ 20",
     "reward_round_trip_mlp_300_2000s_decay_lr004.csv": "last layer, η 0.004, decay after 200, τ 10",
     "reward_round_trip_mlp_900_2000s_decay_lr004.csv": "last layer, 900 it., η 0.004, τ 30 after 600",
     "reward_round_trip_mlp_all_300_2000s.csv": "every weight, η 0.001 constant",
+    "reward_round_trip_mlp_100_2000s_mean50_optimum.csv": OPTIMUM_100,
+    "reward_round_trip_mlp_300_2000s_mean250_optimum_decay.csv": OPTIMUM_300,
+    "reward_round_trip_mlp_300_2000s_seeds2_mean250_optimum_decay.csv": OPTIMUM_300,
 }
 """The runs compared, by table (300 REINFORCE iterations unless the label says, 2000 samples each;
 each .md names its command); tables with the same label would be one run split over processes."""
@@ -63,7 +70,7 @@ def main() -> None:
                      "residual_for_target"]]  # fmt: skip
     lines = [
         "# The MLP expert's reward round trip: last layer against every weight, constant step "
-        "against a decay",
+        "against a decay, from the demonstrations' clone and from the optimum's",
         "",
         "`python bench/reward_round_trip_compare.py`, from the tables of "
         + ", ".join(f"`bench/{name}`" for name in found)
