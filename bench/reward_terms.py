@@ -136,6 +136,12 @@ CANDIDATES: dict[str, dict] = {
     "stop + throttle + braking_over_2_5 + linear rules, split (linear rules), demos, mlp": {
         "features": ("stop", "throttle", "braking_over_2_5", "overspeed_linear", "anticipation_linear"),
         "source": "demos", "expert": "mlp", "rules": LINEAR_RULES},
+    "stop + comfort_over_b_c + linear rules, simplex, demos, mlp": {
+        "features": ("stop", "comfort_over_b_c", "overspeed_linear", "anticipation_linear"),
+        "source": "demos", "expert": "mlp"},
+    "stop + comfort_over_b_c_linear + linear rules, simplex, demos, mlp": {
+        "features": ("stop", "comfort_over_b_c_linear", "overspeed_linear", "anticipation_linear"),
+        "source": "demos", "expert": "mlp"},
 }  # fmt: skip
 """name → GirlSettings fields (features, source, rules) and the expert class (default linear)."""
 VERDICT_PARTS = ("stopped_in_window", "speed_ok", "comfort_ok")

@@ -43,6 +43,13 @@ The terms:
   step (with comfort's part) covers ω_stop/2. Meant to let GIRL's weights choose the braking; measured,
   GIRL weights only the lowest hinge of a basis, so the one hinge at b_c is the useful one
   (docs/reward.md#the-braking-basis).
+- `comfort_over_b_c`: −(a₊/g)² − ((−a − b_c)₊/g)², comfort with the demonstrator's comfortable
+  deceleration b_c free: the throttle costs as in `comfort` (which holds the speed rule where a limit
+  rises), braking only beyond b_c. One weight ω sets both, and with it the braking level
+  b* = √(b_c² + g² ω_stop / (2 ω)) ≥ b_c (f'b − f = ω (b² − b_c²)/g² = ω_stop/2), so the level stays
+  near b_c whatever the ratio GIRL recovers, where `comfort`'s b* = g √(ω_stop / (2 ω_c)) is the ratio.
+- `comfort_over_b_c_linear`: −(a₊/g)² − (−a − b_c)₊/g, the braking part a linear hinge: the optimum
+  brakes exactly at b_c once ω b_c / g ≥ ω_stop / 2 (an exact penalty, docs/reward.md#the-braking-basis).
 
 Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
 (the env's state has only the last applied a), so it could not be a function of s.
@@ -147,6 +154,16 @@ def throttle(s: State, c: RewardConfig) -> Value:
     return -(throttle_g * throttle_g)
 
 
+def comfort_over_b_c(s: State, c: RewardConfig) -> Value:
+    """−(max(0, a)/g)² − ((−a − b_c)₊/g)²: the throttle squared, braking squared beyond b_c only."""
+    return throttle(s, c) + hard_braking(s, c)
+
+
+def comfort_over_b_c_linear(s: State, c: RewardConfig) -> Value:
+    """−(max(0, a)/g)² − (−a − b_c)₊/g: the throttle squared, braking beyond b_c a linear hinge."""
+    return throttle(s, c) + braking_over(c.comfortable_decel)(s, c)
+
+
 def _share_over(v: Value, bound: Value, v_lim: Value) -> Value:
     """(v − bound)₊ / v_lim ≥ 0: the share of the limit by which v exceeds `bound` (m/s)."""
     return _ops(v, bound).maximum(0.0, v - bound) / v_lim
@@ -246,6 +263,8 @@ TERMS: dict[str, Term] = {
         Term("stop_demand", "1", stop_demand, ("v", "d_stop", "v_lim")),
         Term("progress", "1", progress, ("v", "v_lim")),
         Term("hard_braking", "1", hard_braking, ("a",)),
+        Term("comfort_over_b_c", "1", comfort_over_b_c, ("a",)),
+        Term("comfort_over_b_c_linear", "1", comfort_over_b_c_linear, ("a",)),
         *(Term(_basis_name(b_k), "1", braking_over(b_k), ("a",)) for b_k in BRAKING_BASIS_MS2),
     )
 }
