@@ -131,6 +131,38 @@ def test_the_braking_basis_by_hand():
     assert b[np.argmin(cost)] == pytest.approx(b_k, abs=0.01)
 
 
+def test_comfort_over_b_c_by_hand():
+    """`comfort_over_b_c` is comfort's throttle half plus braking squared beyond b_c; its `_linear`
+    twin the throttle half plus the hinge at b_c. The least cost of braking from v at a constant b,
+    ω_stop v/(2b) of lost time plus (v/b) f(b), sits at b* = √(b_c² + g² ω_stop/(2ω)) for the squared
+    one (f'b − f = ω (b² − b_c²)/g²) and at b_c for the linear one, where comfort's is g √(ω_stop/(2ω))."""
+    c = DEFAULT_REWARD_CONFIG
+    b_c = c.comfortable_decel
+    a = np.array([2.0, 0.5, 0.0, -1.0, -b_c, -3.0, -5.0])
+    throttle = -(np.maximum(0.0, a / c.g) ** 2)
+    beyond = np.maximum(0.0, -a - b_c) / c.g
+    squared = TERMS["comfort_over_b_c"].value(State(a=a), c)
+    np.testing.assert_allclose(squared, throttle - beyond**2, atol=1e-15)
+    np.testing.assert_allclose(TERMS["comfort_over_b_c_linear"].value(State(a=a), c), throttle - beyond)
+    assert squared[3] == squared[4] == 0.0  # braking up to b_c is free
+    assert TERMS["comfort_over_b_c"].value(State(a=-4.0), c) == pytest.approx(-((1.5 / c.g) ** 2))
+    v, w_stop, w = 20.0, 0.002, 0.09
+    b = np.linspace(0.5, 6.0, 5501)
+    per_step = {
+        "comfort_over_b_c": w * (np.maximum(0.0, b - b_c) / c.g) ** 2,
+        "comfort_over_b_c_linear": w * np.maximum(0.0, b - b_c) / c.g,
+        "comfort": w * (b / c.g) ** 2,
+    }
+    expected = {
+        "comfort_over_b_c": np.sqrt(b_c**2 + c.g**2 * w_stop / (2 * w)),
+        "comfort_over_b_c_linear": b_c,
+        "comfort": c.g * np.sqrt(w_stop / (2 * w)),
+    }
+    for name, f in per_step.items():
+        cost = w_stop * v / (2 * b) + (v / b) * f
+        assert b[np.argmin(cost)] == pytest.approx(expected[name], abs=0.01), name
+
+
 def test_the_named_sets_keep_their_terms():
     assert FEATURE_SETS == {
         "paper": ("stop", "paper_speed", "paper_comfort"),
