@@ -135,7 +135,7 @@ def test_comfort_over_b_c_by_hand():
     """`comfort_over_b_c` is comfort's throttle half plus braking squared beyond b_c; its `_linear`
     twin the throttle half plus the hinge at b_c. The least cost of braking from v at a constant b,
     ω_stop v/(2b) of lost time plus (v/b) f(b), sits at b* = √(b_c² + g² ω_stop/(2ω)) for the squared
-    one (f'b − f = ω (b² − b_c²)/g²) and at b_c for the linear one, where comfort's is g √(ω_stop/(2ω))."""
+    one (f'b − f = ω (b² − b_c²)/g²) and at b_c for the linear one; comfort's is g √(ω_stop/(2ω))."""
     c = DEFAULT_REWARD_CONFIG
     b_c = c.comfortable_decel
     a = np.array([2.0, 0.5, 0.0, -1.0, -b_c, -3.0, -5.0])
