@@ -9,6 +9,9 @@ the Jacobian J of every term below (demos gradients, γ 0.995, last layer: 17 ro
   cost of braking at b (braking from v at a constant b takes v/b of time, v/(2b) more than cruising on
   would, each step of it charged ω_stop by the stop term far from the line:
   docs/reward.md#the-braking-basis), against the style's SUMO `decel`;
+- the same with b_c itself left to GIRL: `comfort_over_b_c_linear` at each b_k of the braking basis
+  (its column is `throttle`'s plus `braking_over_<b_k>`'s: J is linear in ϕ), the simplex's scale-free
+  residual at each b_k (does the residual pick the style's own `decel`?);
 - for the split (the normal style): which rows of J carry its residual r = J_r w_r + J_s ω_s (each
   row's share of ‖r‖², and each term's part of r along r), and the residual ‖r‖ / ‖J_r w_r‖ over a grid
   of fixed rule weights.
@@ -115,6 +118,23 @@ def simplex_rows(style: str, jac: np.ndarray, terms: tuple[str, ...]) -> list[di
     return rows
 
 
+def b_c_rows(style: str, jac: np.ndarray, terms: tuple[str, ...]) -> dict:
+    """The simplex's scale-free residual of stop · throttle + braking_over_<b_k> · the rules, per b_k."""
+    from irl.girl import simplex_weights
+    from irl.reward_terms import BRAKING_BASIS_MS2, basis_name
+
+    row = {"style": style, "sumo_decel_ms2": SUMO_DECEL_MS2[style]}
+    for b_k in BRAKING_BASIS_MS2:
+        comfort = jac[:, terms.index("throttle")] + jac[:, terms.index(basis_name(b_k))]
+        columns = np.column_stack([jac[:, terms.index("stop")], comfort, *(jac[:, terms.index(t)]
+                                   for t in RULES)])  # fmt: skip
+        units = columns / np.linalg.norm(columns, axis=0)
+        row[f"residual at b_c {b_k:g}"] = float(
+            np.linalg.norm(units @ simplex_weights(units, np.ones(4, bool)))
+        )
+    return row
+
+
 def split_solution(columns: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """(w, r, residual): the split's weights (rules fixed where `fixed` is finite, the rest by NNLS),
     its residual vector r = J w (d,) and ‖r‖ / ‖J_r w_r‖ (irl.girl.recover_split)."""
@@ -157,11 +177,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    terms = tuple(dict.fromkeys(t for names in (*SETS.values(), SPLIT_SET) for t in names))
-    rows, split = [], None
+    from irl.reward_terms import BRAKING_BASIS_MS2, basis_name
+
+    basis = tuple(basis_name(b_k) for b_k in BRAKING_BASIS_MS2)
+    terms = tuple(dict.fromkeys(t for names in (*SETS.values(), SPLIT_SET, basis) for t in names))
+    rows, scan, split = [], [], None
     for style in STYLES:
         jac = style_jacobian(style, args.seed, args.work, terms)
         rows += simplex_rows(style, jac, terms)
+        scan.append(b_c_rows(style, jac, terms))
         if style == "normal":
             split = split_tables(jac, terms)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
@@ -169,10 +193,15 @@ def main() -> None:
     text = [
         "# Where GIRL's residual and the optimum's braking come from",
         "",
-        f"`python bench/reward_residual.py --seed {args.seed}` (commit {commit}, "
+        f"`python bench/reward_residual.py --seed {args.seed} --work {args.work}` (commit {commit}, "
         f"{time.strftime('%Y-%m-%d')}). " + " ".join(__doc__.split(chr(10) + chr(10))[1].split()),
         "",
         markdown_table(pd.DataFrame(rows), digits=3),
+        "",
+        "b_c left to GIRL: the scale-free residual of stop · comfort_over_b_c_linear at b_c · the "
+        "linear rules, for b_c on the braking basis (the smallest picks GIRL's b_c):",
+        "",
+        markdown_table(pd.DataFrame(scan), digits=4),
         "",
         f"The split ({' · '.join(SPLIT_SET)}; rules stop 1, hinges 10), normal style: the six rows "
         "of J (of θ's 17) that carry most of its residual r = J_r w_r + J_s ω_s; "

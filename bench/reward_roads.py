@@ -61,6 +61,9 @@ TARGETS = {
     "DDPG return within 3 % of the optimum's (seen)": lambda r: abs(r["ddpg_return_gap_rel"]) <= 0.03,
 }
 """Issue #24's targets, each a test of one run's numbers (`run_numbers`)."""
+DDPG_NUMBERS = ("ddpg_seen_success", "ddpg_unseen_success", "ddpg_ran_stop", "optimum_seen_return",
+                "ddpg_seen_return", "ddpg_return_gap_rel")  # fmt: skip
+"""`run_numbers`' keys that need DDPG in the run."""
 PARTS = ("success", "stopped_in_window", "speed_ok", "comfort_ok")
 """metrics.csv's verdict columns, as rates per policy and family."""
 SHOWN = {"label": "policy", "family": "family", "success": "success %", "stopped_in_window": "stop ok %",
@@ -114,31 +117,49 @@ def family_rows(metrics: pd.DataFrame) -> pd.DataFrame:
 
 
 def run_numbers(folder: Path, out: Path, rows: pd.DataFrame, metrics: pd.DataFrame) -> dict:
-    """The numbers issue #24's targets name, for one run."""
+    """The numbers issue #24's targets name, for one run (DDPG's nan where the run has no DDPG)."""
 
     def row(policy: str, family: str) -> pd.Series:
         return rows[(rows["policy"] == policy) & (rows["family"] == family)].iloc[0]
 
-    optimum, ddpg_seen, ddpg_unseen = (
-        row("optimum", "unseen"),
-        row("ddpg", "seen"),
-        row("ddpg", "unseen"),
-    )
-    seen = metrics[metrics["family"] == "seen"]
-    ddpg, best = girl_returns(folder, out, seen, "ddpg"), girl_returns(folder, out, seen, "optimum")
-    both = ddpg.index.intersection(best.index)
-    gap = float((best[both].mean() - ddpg[both].mean()) / abs(best[both].mean()))
-    return {
+    optimum = row("optimum", "unseen")
+    numbers = {
         "optimum_unseen_success": optimum["success"],
         "optimum_unseen_ran_stop": int(optimum["ran_stop"]),
         "optimum_unseen_tts_rel": optimum["time_to_stop_s_gap_rel"],
         "optimum_unseen_brake_rel": optimum["peak_braking_ms2_gap_rel"],
         "optimum_unseen_cruise_gap": optimum["cruise_ratio_gap"],
+    }
+    if "ddpg" not in set(rows["policy"]):
+        return {**numbers, **dict.fromkeys(DDPG_NUMBERS, float("nan"))}
+    ddpg_seen, ddpg_unseen = row("ddpg", "seen"), row("ddpg", "unseen")
+    seen = metrics[metrics["family"] == "seen"]
+    ddpg, best = girl_returns(folder, out, seen, "ddpg"), girl_returns(folder, out, seen, "optimum")
+    both = ddpg.index.intersection(best.index)
+    gap = float((best[both].mean() - ddpg[both].mean()) / abs(best[both].mean()))
+    return {
+        **numbers,
         "ddpg_seen_success": ddpg_seen["success"], "ddpg_unseen_success": ddpg_unseen["success"],
         "ddpg_ran_stop": int(ddpg_seen["ran_stop"] + ddpg_unseen["ran_stop"]),
         "optimum_seen_return": float(best[both].mean()), "ddpg_seen_return": float(ddpg[both].mean()),
         "ddpg_return_gap_rel": gap,
     }  # fmt: skip
+
+
+def verdict(name: str, numbers: dict) -> str:
+    """yes / no for one target of `TARGETS`; "not run" for DDPG's on a run without DDPG."""
+    if name.startswith("DDPG") and np.isnan(numbers["ddpg_seen_success"]):
+        return "not run"
+    return "yes" if TARGETS[name](numbers) else "no"
+
+
+def ddpg_return_line(numbers: dict, gamma: float) -> str:
+    """DDPG's mean return against the optimum's on the seen cases, or that the run has no DDPG."""
+    if np.isnan(numbers["ddpg_seen_return"]):
+        return "The run has no DDPG (`apprentice train ddpg` was not run on it)."
+    return (f"DDPG's mean return under ω at γ {gamma} on the seen cases: "
+            f"{numbers['ddpg_seen_return']:.3f}; the optimum's {numbers['optimum_seen_return']:.3f} "
+            f"(DDPG {100 * numbers['ddpg_return_gap_rel']:.1f} % below it).")  # fmt: skip
 
 
 def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
@@ -157,7 +178,7 @@ def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
     shown[percent] = (100 * shown[percent]).round(1)
     shown = shown.rename(columns=SHOWN)
     verdicts = pd.DataFrame(
-        {"target": list(TARGETS), "met": ["yes" if test(numbers) else "no" for test in TARGETS.values()]}
+        {"target": list(TARGETS), "met": [verdict(name, numbers) for name in TARGETS]}
     )
     lines = [
         f"## {folder} (ω = {weights}; GIRL γ {girl['gamma']})",
@@ -169,9 +190,7 @@ def run_section(folder: Path, workers: int) -> tuple[list[str], dict]:
         "",
         markdown_table(shown),
         "",
-        f"DDPG's mean return under ω at γ {girl['gamma']} on the seen cases: "
-        f"{numbers['ddpg_seen_return']:.3f}; the optimum's {numbers['optimum_seen_return']:.3f} "
-        f"(DDPG {100 * numbers['ddpg_return_gap_rel']:.1f} % below it).",
+        ddpg_return_line(numbers, girl["gamma"]),
         "",
         markdown_table(verdicts),
         "",

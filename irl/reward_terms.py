@@ -236,7 +236,7 @@ def braking_over(b_k: float) -> Callable[[State, RewardConfig], Value]:
     return value
 
 
-def _basis_name(b_k: float) -> str:
+def basis_name(b_k: float) -> str:
     """`braking_over_1_5` for 1.5 m/s² (no dot: a term name may be a TOML key of `rules`)."""
     return "braking_over_" + f"{b_k:g}".replace(".", "_")
 
@@ -265,7 +265,7 @@ TERMS: dict[str, Term] = {
         Term("hard_braking", "1", hard_braking, ("a",)),
         Term("comfort_over_b_c", "1", comfort_over_b_c, ("a",)),
         Term("comfort_over_b_c_linear", "1", comfort_over_b_c_linear, ("a",)),
-        *(Term(_basis_name(b_k), "1", braking_over(b_k), ("a",)) for b_k in BRAKING_BASIS_MS2),
+        *(Term(basis_name(b_k), "1", braking_over(b_k), ("a",)) for b_k in BRAKING_BASIS_MS2),
     )
 }
 """Every reward term, by name."""
