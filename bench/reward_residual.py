@@ -158,14 +158,14 @@ def split_tables(jac: np.ndarray, terms: tuple[str, ...]) -> tuple[pd.DataFrame,
     rows.attrs["note"] = (f"residual {residual:.3f}; each term's part of r along r (they sum to 1): "
                           + ", ".join(f"{t} {v:+.3f}" for t, v in along.items()))  # fmt: skip
     grid = []
-    for over in RULE_GRID["overspeed_linear"]:
-        for ahead in RULE_GRID["anticipation_linear"]:
-            fixed = np.array([{"stop": 1.0, RULES[0]: over, RULES[1]: ahead}.get(t, np.nan)
-                              for t in SPLIT_SET])  # fmt: skip
-            w, _, res = split_solution(columns, fixed)
-            b_star = braking_level(dict(zip(SPLIT_SET, w, strict=True)))
-            grid.append({"overspeed_linear": over, "anticipation_linear": ahead, "residual": res,
-                         "b_star_ms2": b_star, "throttle": w[1], "braking_over_2_5": w[2]})  # fmt: skip
+    pairs = [(o, a) for o in RULE_GRID["overspeed_linear"] for a in RULE_GRID["anticipation_linear"]]
+    for over, ahead in [*pairs, (np.nan, np.nan)]:  # nan: that hinge is a style term too
+        fixed = np.array([{"stop": 1.0, RULES[0]: over, RULES[1]: ahead}.get(t, np.nan)
+                          for t in SPLIT_SET])  # fmt: skip
+        w, _, res = split_solution(columns, fixed)
+        b_star = braking_level(dict(zip(SPLIT_SET, w, strict=True)))
+        grid.append({"overspeed_linear": over, "anticipation_linear": ahead, "residual": res,
+                     "b_star_ms2": b_star, "throttle": w[1], "braking_over_2_5": w[2]})  # fmt: skip
     return rows, pd.DataFrame(grid)
 
 
@@ -210,7 +210,8 @@ def main() -> None:
         "",
         markdown_table(split[0], digits=3),
         "",
-        "The split's residual over the fixed rule weights (stop 1; the style weights on that scale):",
+        "The split's residual over the fixed rule weights (stop 1; the style weights on that scale; "
+        "nan: that hinge left to GIRL as a style term):",
         "",
         markdown_table(split[1], digits=3),
         "",
