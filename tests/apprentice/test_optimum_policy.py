@@ -38,13 +38,14 @@ def girl_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def evaluated(girl_run, tmp_path_factory):
     """The run's default policies on two starts of a short road, evaluated twice (the second from the
-    cached plan): the two output folders."""
+    cached plan): the two output folders. The first rolls out in a worker process (the plan travels
+    to it), the second in this process: one pool start (seconds of imports) rather than two."""
     batch = tmp_path_factory.mktemp("batch") / "short.toml"
     batch.write_text(SHORT_ROAD)
     outs = []
-    for name in ("first", "again"):
+    for name, workers in (("first", "1"), ("again", "0")):
         out = tmp_path_factory.mktemp(name)
-        args = ["evaluate", "--run", str(girl_run), "--batch", str(batch), "--workers", "1"]
+        args = ["evaluate", "--run", str(girl_run), "--batch", str(batch), "--workers", workers]
         assert main([*args, "--out", str(out), "--full"]) == 0
         outs.append(out)
     return outs

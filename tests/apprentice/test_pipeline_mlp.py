@@ -8,7 +8,7 @@ import pytest
 
 from irl.mlp_policy import MLPGaussianPolicy
 from irl.policy_io import load_gaussian_policy
-from tests.helpers import TINY, run_apprentice
+from tests.helpers import TINY, apprentice_here, run_apprentice
 
 MLP_TINY = TINY + '[expert]\npolicy = "mlp"\nhidden = [16]\n'
 
@@ -48,7 +48,7 @@ def test_the_pipeline_runs_girl_and_reinforce_on_every_parameter(tmp_path):
 def test_an_unknown_parameter_set_is_one_line_and_exit_2(tmp_path, section):
     config = tmp_path / "bad.toml"
     config.write_text(MLP_TINY.replace(f"[{section}]\n", f'[{section}]\nparameters = "hidden"\n'))
-    result = run_apprentice("train", "all", "--config", config, "--run", tmp_path / "run")
+    result = apprentice_here("train", "all", "--config", config, "--run", tmp_path / "run")
     assert result.returncode == 2, result.stderr[-2000:]
     assert len(result.stderr.strip().splitlines()) == 1 and "last_layer, all" in result.stderr
     assert not (tmp_path / "run" / "demos.csv").exists()

@@ -7,7 +7,7 @@ from irl.expert_fit import fit_expert, stop_check
 from irl.policy import LinearGaussianPolicy
 from irl.policy_features import NAMES, features_from_observations, single_state_features
 from sumo_net import RolloutPool
-from tests.helpers import apprentice_here, make_set, run_apprentice
+from tests.helpers import apprentice_here, make_set
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_irl_policy_command(demos, tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert "R²" in result.stdout and "the check passes" in result.stdout
-    missing = run_apprentice(
+    missing = apprentice_here(
         "irl", "policy", "--demos", tmp_path / "none.csv", "--out", tmp_path / "q.npz"
     )
     assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1

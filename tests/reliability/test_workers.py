@@ -22,6 +22,7 @@ import pytest
 from sumo_net import Case, RolloutPool, ScenarioError, StopSignEnv, run_episode
 from sumo_net.errors import InputError
 from tests.conftest import ROOT
+from tests.helpers import apprentice_here
 from tests.reliability.helpers import apprentice, assert_bad_input, run_guarded
 
 PACKAGES = ("sumo_net", "irl", "agent", "apprentice")
@@ -114,10 +115,12 @@ def test_every_project_exception_has_a_pickling_example():
 
 @pytest.fixture(scope="module")
 def demos_with_missing_scenario(tmp_path_factory) -> Path:
-    """4 demonstrations whose sidecar names a scenario folder that does not exist."""
+    """4 demonstrations whose sidecar names a scenario folder that does not exist (generated in this
+    process: only the command that reads them is the test's)."""
     folder = tmp_path_factory.mktemp("demos")
     demos = folder / "d.csv"
-    result = apprentice("demos", "generate", "--episodes", 4, "--bad", 0, "--out", demos)
+    args = ["--episodes", 4, "--bad", 0, "--workers", 0, "--out", demos]
+    result = apprentice_here("demos", "generate", *args)
     assert result.returncode == 0, result.stderr
     sidecar = demos.with_suffix(".json")
     meta = json.loads(sidecar.read_text())

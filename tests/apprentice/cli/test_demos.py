@@ -1,17 +1,18 @@
-"""`apprentice demos generate|show` from the command line, reproducible: the first command as a user
-starts it, the others in this process."""
+"""`apprentice demos generate|show` from the command line, reproducible. The commands run in this
+process (`apprentice_here`): the command's own process, as a user starts it, is the end-to-end test's
+(tests/apprentice/test_pipeline.py, whose `train all` generates demonstrations the same way)."""
 
 from __future__ import annotations
 
 import shutil
 
-from tests.helpers import apprentice_here, run_apprentice
+from tests.helpers import apprentice_here
 
 
 def test_generate_and_show_from_the_command_line(tmp_path):
     out = tmp_path / "run" / "demos.csv"
     flags = ["--style", "aggressive", "--episodes", "6", "--bad", "3", "--seed", "3"]
-    result = run_apprentice("demos", "generate", *flags, "--out", out)
+    result = apprentice_here("demos", "generate", *flags, "--out", out)
     assert result.returncode == 0, result.stderr
     assert "pedal clipping rate" in result.stdout
     shown = apprentice_here("demos", "show", out, "--plot", tmp_path / "demos.png")

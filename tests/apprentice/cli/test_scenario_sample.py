@@ -12,7 +12,7 @@ from apprentice.cli.main import main
 from sumo_net.family import FamilySpec
 from sumo_net.family_folder import MANIFEST, SPEC_COPY
 from sumo_net.road_cache import layout_key
-from tests.helpers import BAD_SPECS, run_apprentice
+from tests.helpers import BAD_SPECS, apprentice_here
 
 
 def _cache_state(cache):
@@ -24,7 +24,7 @@ def _cache_state(cache):
 def test_a_family_is_built_checked_and_reused_from_the_cache(tmp_path, small_family, capsys):
     out, cache = tmp_path / "family", tmp_path / "cache"
     flags = ["--n", "3", "--seed", "2", "--out", out, "--cache", cache]
-    result = run_apprentice("scenario", "sample", small_family, *flags)
+    result = apprentice_here("scenario", "sample", small_family, *flags)
     assert result.returncode == 0, result.stderr
     manifest = json.loads((out / MANIFEST).read_text())
     assert (out / SPEC_COPY).read_text() == small_family.read_text()
