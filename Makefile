@@ -3,12 +3,18 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 PIP_LOCAL := $(if $(wildcard /opt/wheels),--find-links /opt/wheels)
 EXTRAS ?= dev,sb3,video,parquet
-# The installer: uv (from PyPI; the one on the PATH, else put into the venv by pip in seconds) installs
-# the extras in about 10 s where pip takes about a minute. Where uv cannot be had or fails, plain pip
-# does it; `make setup INSTALLER=pip` asks for pip.
+# The installer: uv (from PyPI) installs the extras in about 10 s where pip takes about a minute. Where
+# uv cannot be had or fails, plain pip does it; `make setup INSTALLER=pip` asks for pip. The venv starts
+# without pip (ensurepip costs about 5 CPU-s) and uv installs pip beside the project; the pip install
+# commands below first run ensurepip where the venv has no pip.
 INSTALLER ?= uv
 PIP := $(BIN)/pip install --quiet --disable-pip-version-check
+ENSUREPIP := { [ -x $(BIN)/pip ] || $(BIN)/python -m ensurepip --default-pip >/dev/null; }
 UV := $(or $(shell command -v uv 2>/dev/null),$(BIN)/uv)
+# uv: the one on the PATH, else put into the venv in seconds by the system's pip where it has one (pip
+# ≥ 22.3 installs into another Python), else by the venv's own.
+GET_UV := python3 -m pip --python $(BIN)/python install --quiet --disable-pip-version-check uv \
+	>/dev/null 2>&1 || { $(ENSUREPIP) && $(PIP) uv >/dev/null 2>&1; }
 # Python keeps the bytecode it compiles (its default) even where the environment says not to: with
 # PYTHONDONTWRITEBYTECODE set, every new interpreter (each test that starts the `apprentice` command,
 # each worker process) would compile torch, pandas and the project from source again, seconds each.
@@ -26,13 +32,13 @@ setup: $(VENV)/.installed
 # $(call install,ARGS): install ARGS into the venv with the pins, by uv where it can be had, else pip.
 # pip compiles every installed module's bytecode; uv leaves that to the first import (see above).
 define install
-	if [ "$(INSTALLER)" = uv ] && { [ -x "$(UV)" ] || $(PIP) uv >/dev/null 2>&1; } \
-		&& "$(UV)" pip install --quiet --python $(BIN)/python $(PIP_LOCAL) -c constraints.txt $(1); \
-	then :; else $(PIP) $(PIP_LOCAL) -c constraints.txt $(1); fi
+	if [ "$(INSTALLER)" = uv ] && { [ -x "$(UV)" ] || $(GET_UV); } && "$(UV)" pip install --quiet \
+		--python $(BIN)/python $(PIP_LOCAL) -c constraints.txt pip $(1); \
+	then :; else $(ENSUREPIP) && $(PIP) $(PIP_LOCAL) -c constraints.txt $(1); fi
 endef
 
 $(VENV)/.installed: pyproject.toml constraints.txt
-	python3 -m venv $(VENV)
+	python3 -m venv --without-pip $(VENV)
 	$(call install,-e '.[$(EXTRAS)]')
 	touch $@
 
