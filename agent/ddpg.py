@@ -82,6 +82,7 @@ from sumo_net.ranges import (
     workers_range,
 )
 from sumo_net.scenario import Scenario
+from sumo_net.trajectory import fair_start
 
 EXPLORATION: dict[str, dict[str, float | int]] = {
     "paper": {"noise_std": 3.0, "n_step": 1, "random_starts": 0.0},
@@ -95,6 +96,12 @@ EXPLORATION: dict[str, dict[str, float | int]] = {
 """
 
 EXPLORATION_DEFAULT = "small_noise_nstep"
+
+GREEDY_ROADS = ("turn", "every")
+"""`DDPGConfig.greedy_roads`'s values."""
+
+START_CAPS = ("stop", "fair")
+"""`DDPGConfig.start_cap`'s values."""
 
 EGOS = Range(1, 1024, "egos", integer=True)
 """DDPG's egos collecting at once (`n_envs`): one simulation holds them all."""
@@ -145,6 +152,11 @@ class DDPGConfig:
     can stop before the line at `start_deceleration`."""
     start_deceleration: float = 3.0
     """Deceleration (m/s²) with which a random start must be able to stop 2 m before the line."""
+    start_cap: str = "stop"
+    """What else caps a random start's speed (`START_CAPS`): `stop` nothing else; `fair` also
+    `sumo_net.trajectory.fair_start` on the limits ahead of the start, the cap the evaluation's
+    batches put on their starts (≤ 1.3 × the limit there, and a lower limit ahead within reach at
+    2.5 m/s²), so that a start of up to 90 km/h never lies on a 30 km/h stretch."""
     start_margin: float = 10.0
     """Random starts lie between the departure and this distance (m) before the stop line."""
     max_episodes: int = 300
@@ -168,6 +180,12 @@ class DDPGConfig:
     return is their mean (`agent.greedy.greedy_batch`), so the solve and the actor kept (`patience`) are
     judged over all of them: kept on its 60 km/h runs alone, `make train`'s actor failed 6 of the
     batch's 45 seen cases, from 65–70 km/h."""
+    greedy_roads: str = "turn"
+    """Roads of each greedy check (`GREEDY_ROADS`): `turn` one, the roads in turn; `every` all of
+    them from every start at once. Then the checks drive the same cases, so the actor kept is the one
+    with the most successes (then the best mean return) rather than a success on an easy road (on
+    configs/family_rules.toml's 12 roads the greedy return of a success ranges −0.33 to −0.42 by road),
+    and the run is solved at the first check where every case succeeds (`agent.ddpg_stop`)."""
     scenario: str | tuple[str, ...] | None = None
     """Training road (folder or .sumocfg; None: `sumo_net.DEFAULT_SCENARIO`), or several: each training
     episode draws one (`episode_road`), the greedy evaluations take them in turn."""
@@ -213,6 +231,10 @@ class DDPGConfig:
             raise InputError(f"DDPG update must be one of {', '.join(UPDATES)}, got {self.update!r}")
         if self.gradient_steps != -1:
             GRADIENT_STEPS.check("DDPG gradient_steps", self.gradient_steps)
+        if self.greedy_roads not in GREEDY_ROADS:
+            raise InputError(f"DDPG greedy_roads must be one of {', '.join(GREEDY_ROADS)}")
+        if self.start_cap not in START_CAPS:
+            raise InputError(f"DDPG start_cap must be one of {', '.join(START_CAPS)}")
         if self.noise_side not in NOISE_SIDES:
             raise InputError(f"DDPG noise_side must be one of {', '.join(NOISE_SIDES)}")
         self._check_ranges()
@@ -257,7 +279,7 @@ class DDPGConfig:
     def greedy_settings(self) -> GreedySettings:
         """What the greedy evaluations need (`agent.greedy`)."""
         speeds = self.greedy_speeds or (self.initial_speed,)
-        return GreedySettings(self.seed, speeds, self.gamma, self.scenario)
+        return GreedySettings(self.seed, speeds, self.gamma, self.scenario, self.greedy_roads == "every")
 
     def as_dict(self) -> dict[str, Any]:
         """The resolved fields as a plain dict (`config.json`)."""
@@ -450,12 +472,14 @@ class TrainingState:
         self.noise = GaussianPedalNoise(config.noise_std, config.noise_decay, config.noise_side)
         self.log: list[dict[str, Any]] = []  # a row per episode run, `LOG_COLUMNS`
         self.best_actor: dict[str, torch.Tensor] | None = None
-        """The actor's weights after the episode whose greedy success had the best return so far."""
+        """The actor's weights after the check `best_episode` picks so far."""
+        self.partial = config.greedy_roads == "every"
+        """Whether checks short of a success everywhere may be kept (`best_episode`)."""
 
     def keep_if_best(self, row: dict[str, Any]) -> None:
         """Keep the actor's weights (those the greedy run of `row`, the last logged, used) if it
         succeeded with the best return yet."""
-        if row["greedy_success"] and row["episode"] == best_episode(self.log):
+        if row["episode"] == best_episode(self.log, self.partial):
             self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
 
     def state_dict(self) -> dict[str, Any]:
@@ -505,14 +529,14 @@ def train_ddpg(
     threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
     settings = config.greedy_settings()
-    egos = rewarded_egos(settings, reward, config.n_envs + len(settings.speeds))
+    egos = rewarded_egos(settings, reward, config.n_envs + settings.cases())
     try:
         _run_rounds(run, egos, config, out, record, progress)
     finally:
         egos.env.close()
         torch.set_num_threads(threads)
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
-    first, best = solved_check(run.log, config), best_episode(run.log)
+    first, best = solved_check(run.log, config), best_episode(run.log, run.partial)
     reason = stop_reason(run.log, config, settings.speeds)
     episodes = run.log[-1]["episodes"] if run.log else 0
     about = {**record, "episodes": episodes, "solved_episode": first, "policy_episode": best,
@@ -581,7 +605,8 @@ def training_start(config: DDPGConfig, scenario: Scenario, rng: np.random.Genera
 
     With probability `random_starts`, the start lies uniformly on the route's lanes (never in a
     junction) up to `start_margin` m before the line, at a speed uniform in `start_speeds` capped to
-    √(2 b (d_stop − 2 m)), b = `start_deceleration`: a car that can still stop comfortably.
+    √(2 b (d_stop − 2 m)), b = `start_deceleration`: a car that can still stop comfortably; with
+    `start_cap = "fair"` also to `fair_start` on the limits from the start on (`limits_ahead`).
     """
     if config.random_starts == 0.0 or rng.random() >= config.random_starts:
         return {"initial_speed": config.initial_speed, "start_position": None}
@@ -595,8 +620,17 @@ def training_start(config: DDPGConfig, scenario: Scenario, rng: np.random.Genera
         u -= b - a
     position = a + min(u, b - a - 1e-6)
     cap = math.sqrt(2.0 * config.start_deceleration * (stop - position - 2.0))
+    if config.start_cap == "fair":
+        cap = fair_start(cap, limits_ahead(scenario, position))
     low, high = (min(v, cap) for v in config.start_speeds)
     return {"initial_speed": float(rng.uniform(low, high)), "start_position": position}
+
+
+def limits_ahead(scenario: Scenario, position: float) -> list[tuple[float, float]]:
+    """(distance m from `position`, limit m/s) of the stretch at `position` (at 0) and of each change
+    of limit after it: `fair_start`'s `limits` for a start at `position` (m along the route)."""
+    changes = [(at - position, limit) for at, limit in scenario.limit_changes if at > position]
+    return [(0.0, scenario.limit_at(position)), *changes]
 
 
 def _load_checkpoint(path: Path, config: DDPGConfig, reward: Reward) -> dict[str, Any]:

@@ -54,13 +54,18 @@ def solved(log: list[dict[str, Any]], streak: int) -> int | None:
     return max(firsts)
 
 
-def best_episode(log: list[dict[str, Any]]) -> int | None:
+def best_episode(log: list[dict[str, Any]], partial: bool = False) -> int | None:
     """The check (1-based) whose greedy run succeeded from every start with the highest mean return
-    (the first on ties)."""
-    successes = [row for row in log if row["greedy_success"]]
+    (the first on ties); `partial` (checks of every road, `DDPGConfig.greedy_roads`): the check with
+    the most successful starts, then the highest mean return, success everywhere or not."""
+    successes = [row for row in log if partial or row["greedy_success"]]
     if not successes:
         return None
-    return max(successes, key=lambda row: (row["greedy_return"], -row["episode"]))["episode"]
+
+    def key(row: dict[str, Any]) -> tuple[int, float, int]:
+        return (row["greedy_successes"] if partial else 0, row["greedy_return"], -row["episode"])
+
+    return max(successes, key=key)["episode"]
 
 
 def episodes_run(log: list[dict[str, Any]]) -> int:
@@ -77,11 +82,12 @@ def finished(log: list[dict[str, Any]], config: DDPGConfig) -> bool:
     """Training ends at `max_episodes`, or once solved and `patience` episodes' checks past the best."""
     if episodes_run(log) >= config.max_episodes:
         return True
-    streak, first = in_checks(config.success_streak, config), solved_check(log, config)
+    streak, first = streak_checks(config), solved_check(log, config)
     if first is None:
         return False
     met = first + streak - 1
-    return len(log) - max(best_episode(log) or 0, met) >= in_checks(config.patience, config)
+    best = best_episode(log, config.greedy_roads == "every") or 0
+    return len(log) - max(best, met) >= in_checks(config.patience, config)
 
 
 def longest_streaks(log: list[dict[str, Any]]) -> list[int]:
@@ -96,23 +102,31 @@ def longest_streaks(log: list[dict[str, Any]]) -> list[int]:
     return longest
 
 
+def streak_checks(config: DDPGConfig) -> int:
+    """Checks in a row the stop rule needs: `in_checks(success_streak)` per start; 1 with checks of
+    every road (`greedy_roads = "every"`), where one check is already every road from every start."""
+    return 1 if config.greedy_roads == "every" else in_checks(config.success_streak, config)
+
+
 def solved_check(log: list[dict[str, Any]], config: DDPGConfig) -> int | None:
-    """`solved` with `config`'s streak in checks (`in_checks(success_streak)`)."""
-    return solved(log, in_checks(config.success_streak, config))
+    """`solved` with `config`'s streak in checks (`streak_checks`); with checks of every road, the
+    first check where every road succeeded from every start."""
+    if config.greedy_roads == "every":
+        return next((row["episode"] for row in log if row["greedy_success"]), None)
+    return solved(log, streak_checks(config))
 
 
 def stop_reason(log: list[dict[str, Any]], config: DDPGConfig, speeds: tuple[float, ...]) -> str:
     """What ended the run and which actor it keeps, in words (`speeds`: the greedy starts, m/s)."""
-    streak, first, best = (
-        in_checks(config.success_streak, config),
-        solved_check(log, config),
-        best_episode(log),
-    )
+    every = config.greedy_roads == "every"
+    streak, first, best = streak_checks(config), solved_check(log, config), best_episode(log, every)
     starts = ", ".join(f"{MS_TO_KMH * v:.0f} km/h" for v in speeds)
     done = f"{episodes_run(log)} training episodes, {len(log)} greedy checks from {starts}"
     kept = f"the policy is the actor of check {best}, the best success from every start"
     if best is None:
         kept = "no check succeeded from every start, so the policy is the last actor"
+    if every:
+        return _every_road_reason(log, config, done, first, best)
     if first is None:
         pairs = zip(speeds, longest_streaks(log), strict=True)
         longest = ", ".join(f"{MS_TO_KMH * v:.0f} km/h {n}" for v, n in pairs)
@@ -124,3 +138,21 @@ def stop_reason(log: list[dict[str, Any]], config: DDPGConfig, speeds: tuple[flo
     end = "patience" if patient else "max_episodes"
     return (f"{done}; solved at check {met}: every start had {streak} greedy successes in a row "
             f"(the last streak from check {first}); stopped by {end}; {kept}")  # fmt: skip
+
+
+def _every_road_reason(
+    log: list[dict[str, Any]], config: DDPGConfig, done: str, first: int | None, best: int | None
+) -> str:
+    """`stop_reason` with checks of every road (`greedy_roads = "every"`)."""
+    cases = len(log[0]["greedy_start_success"]) if log else 0
+    most = max((row["greedy_successes"] for row in log), default=0)
+    kept_successes = log[best - 1]["greedy_successes"] if best else 0
+    kept = (f"the policy is the actor of check {best}, the most successes of the {cases} roads × "
+            f"starts ({kept_successes}), then the best mean return")  # fmt: skip
+    if first is None:
+        return (f"{done} on every road; the stop rule never fired: no check succeeded on all {cases} "
+                f"roads × starts (at most {most}); {kept}")  # fmt: skip
+    patient = len(log) - max(best or 0, first) >= in_checks(config.patience, config)
+    end = "patience" if patient else "max_episodes"
+    return (f"{done} on every road; solved at check {first}: all {cases} roads × starts succeeded; "
+            f"stopped by {end}; {kept}")  # fmt: skip

@@ -31,6 +31,14 @@ class GreedySettings:
     """Start speeds (m/s), each from the departure."""
     gamma: float
     scenario: str | tuple[str, ...] | None
+    every_road: bool = False
+    """False: a check drives one road, the roads in turn (`episode_road`); True: every road from every
+    start at once, so that checks compare the same cases (`DDPGConfig.greedy_roads`)."""
+
+    def cases(self) -> int:
+        """Greedy runs per check: the starts, times the roads with `every_road`."""
+        roads = len(self.scenario) if isinstance(self.scenario, tuple) and self.every_road else 1
+        return roads * len(self.speeds)
 
 
 def episode_road(seed: int, episode: int, stream: str, roads: int) -> int:
@@ -82,12 +90,18 @@ def greedy_batch(
 def _greedy_starts(
     egos: RewardedEgos, layers: Layers, settings: GreedySettings, episode: int, first: int
 ) -> list[dict[str, Any]]:
-    """The greedy runs from each start speed (m/s), egos `first`… at once; each start's columns."""
-    n, count = egos.env.num_envs, len(settings.speeds)
+    """The greedy runs from each start speed (m/s) on the check's road, or on every road (road-major),
+    egos `first`… at once; each run's columns."""
+    n, count, roads = egos.env.num_envs, settings.cases(), len(egos.env.roads)
     index = np.arange(first, first + count)
-    road = episode_road(settings.seed, episode, "greedy", len(egos.env.roads))
+    road = np.zeros(n, dtype=np.int64)
+    road[index] = (
+        np.arange(count) // len(settings.speeds)
+        if settings.every_road
+        else episode_road(settings.seed, episode, "greedy", roads)
+    )
     mask, speeds = np.zeros(n, dtype=bool), np.full(n, settings.speeds[0])
-    mask[index], speeds[index] = True, settings.speeds
+    mask[index], speeds[index] = True, np.tile(settings.speeds, count // len(settings.speeds))
     seed = episode_seed(settings.seed, episode, "greedy")
     options = {"initial_speed": speeds, "start_position": np.nan, "road": road}
     obs, info = egos.reset(mask, [seed if m else None for m in mask], options)
@@ -108,7 +122,7 @@ def _greedy_starts(
                 ends[i] = (str(info["outcome"][i]), float(info["d_final"][i]))
         discount *= settings.gamma
         running = np.array([i for i in running.tolist() if i not in ends], dtype=np.int64)
-    return [_verdict(states[i], pedals[i], returns[i], ends[i], road) for i in index.tolist()]
+    return [_verdict(states[i], pedals[i], returns[i], ends[i], int(road[i])) for i in index.tolist()]
 
 
 def _verdict(

@@ -25,6 +25,7 @@ from agent.ddpg import (
     Learner,
     NStepWriter,
     ReplayMemory,
+    limits_ahead,
     linear_layers,
     train_ddpg,
     training_start,
@@ -43,9 +44,9 @@ from irl.policy_features import features_from_observations, single_state_feature
 from irl.reward import Reward, WeightedReward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool, success
-from sumo_net.env import StopSignEnv
+from sumo_net.env import DEFAULT_SCENARIO, StopSignEnv
 from sumo_net.errors import InputError
-from sumo_net.trajectory import Trajectory
+from sumo_net.trajectory import REACH_DECELERATION, START_REACH, Trajectory
 
 PAPER_REWARD = Reward(np.array(PAPER_WEIGHTS), "paper")
 """The paper's ω on the `paper` features: a fixed reward, so RL is tested apart from GIRL."""
@@ -200,6 +201,27 @@ def test_random_starts_lie_on_lanes_and_can_stop(limit_drop_scenario):
     assert departure == {"initial_speed": config.initial_speed, "start_position": None}
 
 
+def test_fair_random_starts_are_within_reach_of_the_limits_ahead(limit_drop_scenario):
+    """Drawn up to 90 km/h, a `fair` start is never above 1.3 × the limit where it lies, nor too fast
+    to reach the 40 km/h from 150 m at 2.5 m/s²; the stretch before the drop still gets starts above
+    the 60 km/h the default draws up to."""
+    road = limit_drop_scenario
+    assert limits_ahead(road, 100.0) == [(0.0, road.limit_at(100.0)), (50.0, road.limits[1].speed)]
+    assert limits_ahead(road, 200.0) == [(0.0, road.limits[1].speed)]
+    config = DDPGConfig(random_starts=1.0, start_cap="fair", start_speeds=(30 / 3.6, 90 / 3.6))
+    rng, fastest = np.random.default_rng(0), 0.0
+    for _ in range(300):
+        options = training_start(config, road, rng)
+        position, speed = options["start_position"], options["initial_speed"]
+        assert speed <= START_REACH * road.limit_at(position) + 1e-9
+        if position < 150.0:
+            assert speed**2 <= (40 / 3.6) ** 2 + 2 * REACH_DECELERATION * (150.0 - position) + 1e-9
+            fastest = max(fastest, speed)
+    assert fastest > 60 / 3.6
+    with pytest.raises(InputError, match="start_cap"):
+        DDPGConfig(start_cap="none")
+
+
 def test_short_run_writes_its_files(tiny_run):
     result, folder = tiny_run
     assert list(result.log.columns) == list(LOG_COLUMNS)
@@ -338,6 +360,42 @@ def test_greedy_batch_equals_each_start_on_the_single_env_and_keeps_the_worst():
     worst = min(one, key=lambda run: (run["greedy_success"], run["greedy_return"]))
     for key in ("greedy_outcome", "greedy_stop_distance"):
         assert batch[key] == worst[key]
+
+
+def test_every_road_checks_drive_each_road_from_each_start(limit_drop_scenario):
+    """`greedy_roads = "every"`: one check drives both roads from both starts (road-major), each run
+    as the check of that road alone in turn."""
+    layers = float64_layers(linear_layers(Learner(DDPGConfig(seed=2)).actor))
+    roads = (str(DEFAULT_SCENARIO), str(limit_drop_scenario.folder))
+    every = GreedySettings(seed=0, speeds=(8.0, 13.0), gamma=0.99, scenario=roads, every_road=True)
+    turn = replace(every, every_road=False)
+    assert (every.cases(), turn.cases()) == (4, 2)
+    egos = rewarded_egos(every, PAPER_REWARD, 5)
+    try:
+        batch = greedy_batch(egos, layers, every, 1, first=1)
+        alone = [greedy_batch(egos, layers, turn, episode, first=1) for episode in (1, 2)]
+    finally:
+        egos.env.close()
+    assert [run["greedy_road"] for run in alone] == [0, 1]  # the roads in turn
+    assert batch["greedy_start_success"] == "".join(run["greedy_start_success"] for run in alone)
+    assert batch["greedy_steps"] == sum(run["greedy_steps"] for run in alone)
+    assert batch["greedy_return"] == pytest.approx(np.mean([run["greedy_return"] for run in alone]))
+
+
+def test_every_road_keeps_the_most_successes_and_is_solved_by_one_check_of_all():
+    rows = _log([(False, -0.3), (False, -0.9), (True, -2.0), (False, -0.1), (True, -1.0)]
+                + [(False, -5.0)] * 2)  # fmt: skip
+    for row, successes in zip(rows, (3, 5, 6, 5, 6, 0, 0), strict=True):
+        row["greedy_successes"], row["greedy_start_success"] = successes, "S" * successes
+    assert best_episode(rows) == 5  # the best return among the successes everywhere
+    assert best_episode(rows[:2]) is None
+    assert best_episode(rows[:2], partial=True) == 2  # the most successes beats a better return
+    config = DDPGConfig(greedy_roads="every", patience=2, max_episodes=100, n_envs=1)
+    assert solved_check(rows, config) == 3
+    assert not finished(rows[:6], config)  # best at 5
+    assert finished(rows, config)
+    assert "solved at check 3" in stop_reason(rows, config, (8.0,))
+    assert "never fired" in stop_reason(rows[:2], config, (8.0,))
 
 
 TINY_EGOS = replace(TINY, n_envs=3, max_episodes=7, gradient_steps=-1, checkpoint_every=2)
