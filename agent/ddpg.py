@@ -276,10 +276,16 @@ class DDPGConfig:
         START_SPEED_MS.check_all("DDPG start_speeds", self.start_speeds)
         START_SPEED_MS.check_all("DDPG greedy_speeds", self.greedy_speeds)
 
+    @property
+    def every_road(self) -> bool:
+        """Whether each greedy check drives every road (`greedy_roads = "every"`), so that a check short
+        of a success everywhere may be kept (`agent.ddpg_stop.best_episode`)."""
+        return self.greedy_roads == "every"
+
     def greedy_settings(self) -> GreedySettings:
         """What the greedy evaluations need (`agent.greedy`)."""
         speeds = self.greedy_speeds or (self.initial_speed,)
-        return GreedySettings(self.seed, speeds, self.gamma, self.scenario, self.greedy_roads == "every")
+        return GreedySettings(self.seed, speeds, self.gamma, self.scenario, self.every_road)
 
     def as_dict(self) -> dict[str, Any]:
         """The resolved fields as a plain dict (`config.json`)."""
@@ -473,7 +479,7 @@ class TrainingState:
         self.log: list[dict[str, Any]] = []  # a row per episode run, `LOG_COLUMNS`
         self.best_actor: dict[str, torch.Tensor] | None = None
         """The actor's weights after the check `best_episode` picks so far."""
-        self.partial = config.greedy_roads == "every"
+        self.partial = config.every_road
         """Whether checks short of a success everywhere may be kept (`best_episode`)."""
 
     def keep_if_best(self, row: dict[str, Any]) -> None:
@@ -536,7 +542,7 @@ def train_ddpg(
         egos.env.close()
         torch.set_num_threads(threads)
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
-    first, best = solved_check(run.log, config), best_episode(run.log, run.partial)
+    first, best = solved_check(run.log, config), best_episode(run.log, config.every_road)
     reason = stop_reason(run.log, config, settings.speeds)
     episodes = run.log[-1]["episodes"] if run.log else 0
     about = {**record, "episodes": episodes, "solved_episode": first, "policy_episode": best,

@@ -86,7 +86,7 @@ def finished(log: list[dict[str, Any]], config: DDPGConfig) -> bool:
     if first is None:
         return False
     met = first + streak - 1
-    best = best_episode(log, config.greedy_roads == "every") or 0
+    best = best_episode(log, config.every_road) or 0
     return len(log) - max(best, met) >= in_checks(config.patience, config)
 
 
@@ -105,20 +105,20 @@ def longest_streaks(log: list[dict[str, Any]]) -> list[int]:
 def streak_checks(config: DDPGConfig) -> int:
     """Checks in a row the stop rule needs: `in_checks(success_streak)` per start; 1 with checks of
     every road (`greedy_roads = "every"`), where one check is already every road from every start."""
-    return 1 if config.greedy_roads == "every" else in_checks(config.success_streak, config)
+    return 1 if config.every_road else in_checks(config.success_streak, config)
 
 
 def solved_check(log: list[dict[str, Any]], config: DDPGConfig) -> int | None:
     """`solved` with `config`'s streak in checks (`streak_checks`); with checks of every road, the
     first check where every road succeeded from every start."""
-    if config.greedy_roads == "every":
+    if config.every_road:
         return next((row["episode"] for row in log if row["greedy_success"]), None)
     return solved(log, streak_checks(config))
 
 
 def stop_reason(log: list[dict[str, Any]], config: DDPGConfig, speeds: tuple[float, ...]) -> str:
     """What ended the run and which actor it keeps, in words (`speeds`: the greedy starts, m/s)."""
-    every = config.greedy_roads == "every"
+    every = config.every_road
     streak, first, best = streak_checks(config), solved_check(log, config), best_episode(log, every)
     starts = ", ".join(f"{MS_TO_KMH * v:.0f} km/h" for v in speeds)
     done = f"{episodes_run(log)} training episodes, {len(log)} greedy checks from {starts}"

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agent.noise import GaussianPedalNoise
 from agent.planner import PlannerGrid, plan
 from irl.demos.dataset import DemoSet, EpisodeInfo, demo_meta
 from irl.expert_fit import fit_expert
@@ -27,23 +28,20 @@ from sumo_net.cases import Case, Policy
 from sumo_net.rollout import RolloutPool
 from sumo_net.scenario import Scenario
 
-PEDAL_RANGE = (-1.0, 1.0)
-"""The pedal's range (brake −1 … throttle +1), where the env clips any action."""
 FULL_GRID = PlannerGrid()
 """The planner's own grid (`agent.planner.plan`'s default)."""
 
 
 @dataclass(frozen=True)
 class NoisyDriver:
-    """A driver's pedal plus N(0, `sigma`²) noise from the case's generator, clipped to `PEDAL_RANGE`
-    (picklable, `sumo_net.cases.Policy`)."""
+    """A driver's pedal plus N(0, `sigma`²) noise from the case's generator, clipped to [−1, 1]
+    (`agent.noise.GaussianPedalNoise`, DDPG's; picklable, `sumo_net.cases.Policy`)."""
 
     driver: Policy
     sigma: float
 
     def __call__(self, obs: np.ndarray, rng: np.random.Generator) -> float:
-        pedal = self.driver(obs, rng) + self.sigma * float(rng.standard_normal())
-        return float(np.clip(pedal, *PEDAL_RANGE))
+        return GaussianPedalNoise(self.sigma).sample(self.driver(obs, rng), rng)
 
 
 def optimum_demos(

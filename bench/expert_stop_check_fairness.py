@@ -45,17 +45,18 @@ def drives(run: Path, speeds: list[float], workers: int) -> pd.DataFrame:
     }
     policy = load_gaussian_policy(run / "expert_policy.npz").greedy()
     records = []
-    for start, speed_of in starts.items():
-        cases = [
-            Case(speed_of(kmh, loaded[r]), seed=r * len(speeds) + i, scenario=road)
-            for r, road in enumerate(roads)
-            for i, kmh in enumerate(speeds)
-        ]
-        with make_pool(workers) as pool:
+    with make_pool(workers) as pool:
+        for start, speed_of in starts.items():
+            cases = [
+                Case(speed_of(kmh, loaded[r]), seed=r * len(speeds) + i, scenario=road)
+                for r, road in enumerate(roads)
+                for i, kmh in enumerate(speeds)
+            ]
             runs = {"expert": pool.run(policy, cases), "SUMO driver": sumo_trajectories(cases)}
-        for driver, trajectories in runs.items():
-            for number, trajectory in enumerate(trajectories):
-                records.append(_record(number, speeds, loaded, cases[number], trajectory, driver, start))
+            for driver, trajectories in runs.items():
+                for number, trajectory in enumerate(trajectories):
+                    record = _record(number, speeds, loaded, cases[number], trajectory, driver, start)
+                    records.append(record)
     return pd.DataFrame.from_records(records)
 
 
@@ -102,7 +103,7 @@ def main() -> None:
         "and SUMO's driver (`normal` preset) on every road of the run from each speed as asked and "
         "as capped at the road's reach (`sumo_net.trajectory.fair_start`), the stop check's seeds.",
         "",
-        f"Starts passed, of {len(table) // 4} per column:",
+        f"Starts passed, of {table.groupby(['driver', 'start']).size().iloc[0]} per column:",
         "",
         markdown_table(passed.reset_index(), digits=0),
         "",

@@ -24,9 +24,7 @@ Writes bench/reward_residual.md.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +34,9 @@ import scipy.optimize
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.reward_round_trip import run_stamp  # noqa: E402
 from bench.reward_test_roads import STYLES  # noqa: E402
+from sumo_net.build import STYLE_PRESETS  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RULES = ("overspeed_linear", "anticipation_linear")
@@ -58,7 +58,7 @@ SPLIT_SET = ("stop", "throttle", "braking_over_2_5", *RULES)
 """The split of bench/reward_roads.md ("The split with the braking hinge"): rules stop, the hinges."""
 RULE_GRID = {"overspeed_linear": (1.0, 2.0, 10.0, 30.0), "anticipation_linear": (10.0, 100.0, 500.0)}
 """The fixed rule weights tried (stop 1)."""
-SUMO_DECEL_MS2 = {"conservative": 1.8, "normal": 2.5, "aggressive": 3.8}
+SUMO_DECEL_MS2 = {style: float(STYLE_PRESETS[style][0]["decel"]) for style in STYLE_PRESETS}
 """Each style preset's SUMO `decel` (sumo_net/build.py's shipped types), what its drivers brake at."""
 
 
@@ -176,6 +176,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_styles"))
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    stamp = run_stamp()
     args.work.mkdir(parents=True, exist_ok=True)
     from irl.reward_terms import BRAKING_BASIS_MS2, basis_name
 
@@ -188,13 +189,11 @@ def main() -> None:
         scan.append(b_c_rows(style, jac, terms))
         if style == "normal":
             split = split_tables(jac, terms)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=ROOT).stdout.strip()  # fmt: skip
     text = [
         "# Where GIRL's residual and the optimum's braking come from",
         "",
-        f"`python bench/reward_residual.py --seed {args.seed} --work {args.work}` (commit {commit}, "
-        f"{time.strftime('%Y-%m-%d')}). " + " ".join(__doc__.split(chr(10) + chr(10))[1].split()),
+        f"`python bench/reward_residual.py --seed {args.seed} --work {args.work}` (started {stamp}). "
+        + " ".join(__doc__.split(chr(10) + chr(10))[1].split()),
         "",
         markdown_table(pd.DataFrame(rows), digits=3),
         "",

@@ -148,10 +148,9 @@ def test_comfort_over_b_c_by_hand():
     assert TERMS["comfort_over_b_c"].value(State(a=-4.0), c) == pytest.approx(-((1.5 / c.g) ** 2))
     v, w_stop, w = 20.0, 0.002, 0.09
     b = np.linspace(0.5, 6.0, 5501)
-    per_step = {
-        "comfort_over_b_c": w * (np.maximum(0.0, b - b_c) / c.g) ** 2,
-        "comfort_over_b_c_linear": w * np.maximum(0.0, b - b_c) / c.g,
-        "comfort": w * (b / c.g) ** 2,
+    per_step = {  # the terms' own cost of braking at b (the throttle half is 0)
+        name: -w * TERMS[name].value(State(a=-b), c)
+        for name in ("comfort_over_b_c", "comfort_over_b_c_linear", "comfort")
     }
     expected = {
         "comfort_over_b_c": np.sqrt(b_c**2 + c.g**2 * w_stop / (2 * w)),
