@@ -11,7 +11,9 @@ planned at) on the cases both ran, against issue #24's targets.
     python bench/reward_roads.py runs/family_rules runs/shipped [--workers 2]
 
 Writes each run's section of bench/reward_roads.md (between its `marks`; a rerun on a folder replaces
-only that section, the others and the prose stay) and its entry of bench/reward_roads.json.
+only that section, the others and the prose stay) and its entry of bench/reward_roads.json, each
+merged under the file's lock (`bench/shared_files.py`): runs on other folders at the same time keep
+theirs.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from apprentice.evaluation.optimum import OPTIMUM_CACHE  # noqa: E402
 from apprentice.evaluation.resolve import load_run, resolve_policies, run_batch  # noqa: E402
 from apprentice.evaluation.results import load_metrics, load_trajectories  # noqa: E402
 from apprentice.evaluation.runner import evaluate  # noqa: E402
+from bench.shared_files import replace_text, shared_file  # noqa: E402
 from irl.reward import Reward  # noqa: E402
 from irl.reward_fit import girl_gamma  # noqa: E402
 from sumo_net.env import STATE_FIELDS  # noqa: E402
@@ -226,15 +229,23 @@ def merge_section(report: str, folder: Path, section: list[str]) -> str:
     return report.rstrip("\n") + "\n\n" + block + "\n"
 
 
+def record(report_path: Path, json_path: Path, folder: Path, section: list[str], numbers: dict) -> None:
+    """The run's section of the report and its entry of the JSON, each merged into the file as it
+    stands now, under its lock (`bench/shared_files.py`): a run of this bench on other folders at the
+    same time keeps its sections."""
+    with shared_file(report_path) as report:
+        replace_text(report_path, merge_section(report or "\n".join(HEADER), folder, section))
+    with shared_file(json_path) as saved:
+        results = {**(json.loads(saved) if saved else {}), str(folder): numbers}
+        replace_text(json_path, json.dumps(results, indent=2, default=float) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+", help="run folders (make train's)")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    report_path, json_path = HERE / "reward_roads.md", HERE / "reward_roads.json"
-    report = report_path.read_text() if report_path.is_file() else "\n".join(HEADER)
-    results = json.loads(json_path.read_text()) if json_path.is_file() else {}
     for folder in args.runs:
         section, numbers = run_section(folder, args.workers)
         ran = (
@@ -242,10 +253,7 @@ def main() -> None:
             f"{commit.stdout.strip()}, {time.strftime('%Y-%m-%d', time.gmtime())}, 2 shared cores)."
         )
         section = [section[0], "", ran, *section[1:]]
-        report = merge_section(report, folder, section)
-        results[str(folder)] = numbers
-        report_path.write_text(report)
-        json_path.write_text(json.dumps(results, indent=2, default=float) + "\n")
+        record(HERE / "reward_roads.md", HERE / "reward_roads.json", folder, section, numbers)
         print("\n".join(section))
 
 

@@ -13,7 +13,8 @@ the medians of time to stop, peak braking and cruise/limit (`sumo_net.metrics`).
     python bench/reward_terms.py [--roads 4] [--workers 2] [--only NAME ...]
 
 With `--only`, the named candidates' rows replace theirs in bench/reward_terms.json (the others are
-kept) and the table is rewritten with every row; the commands that made it are listed.
+kept, merged under the file's lock as it stands at each write: `--only` runs at the same time keep
+each other's rows) and the table is rewritten with every row; the commands that made it are listed.
 
 Writes bench/reward_terms.md and bench/reward_terms.json (the table, the command, date and commit).
 """
@@ -34,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.expert_family import TRAIN_FAMILY, sumo_trajectories  # noqa: E402
+from bench.shared_files import replace_text, shared_file  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 UNSEEN_FAMILY = {"family": str(ROOT / "configs/families/unseen.toml"), "seed": 2}
@@ -278,19 +280,33 @@ def write_report(rows: list[dict], sumo: dict, cases: list, commands: list[str],
         markdown_table(weights.fillna(""), digits=4),
         "",
     ]
-    (HERE / "reward_terms.md").write_text("\n".join(lines))
-    (HERE / "reward_terms.json").write_text(
-        json.dumps({"commands": commands, "sumo": sumo, "rows": rows}, indent=1)
+    replace_text(HERE / "reward_terms.md", "\n".join(lines))
+    replace_text(
+        HERE / "reward_terms.json",
+        json.dumps({"commands": commands, "sumo": sumo, "rows": rows}, indent=1),
     )
 
 
-def previous_rows(only: list[str] | None) -> tuple[list[dict], list[str]]:
-    """With `--only`: the rows and commands of bench/reward_terms.json, less the candidates rerun."""
-    path = HERE / "reward_terms.json"
-    if not only or not path.is_file():
+def previous_rows(saved: str | None, only: list[str] | None) -> tuple[list[dict], list[str]]:
+    """With `--only`: the rows and commands of bench/reward_terms.json's text `saved` as it stands
+    now, less the candidates rerun (nothing without `--only`: a full run replaces the table)."""
+    if not only or saved is None:
         return [], []
-    saved = json.loads(path.read_text())
-    return [r for r in saved["rows"] if r["candidate"] not in only], saved["commands"]
+    saved_json = json.loads(saved)
+    return [r for r in saved_json["rows"] if r["candidate"] not in only], saved_json["commands"]
+
+
+def save(
+    mine: list[dict], sumo: dict, cases: list, command: str, roads: int, only: list[str] | None
+) -> None:
+    """This run's rows merged into bench/reward_terms.json as it stands now, under its lock
+    (`bench/shared_files.py`), and the table rewritten from them: an `--only` run on other
+    candidates at the same time keeps its rows."""
+    path = HERE / "reward_terms.json"
+    with shared_file(path) as saved:
+        rows, commands = previous_rows(saved, only)
+        commands += [] if command in commands else [command]
+        write_report(rows + mine, sumo, cases, commands, roads)
 
 
 def main() -> None:
@@ -307,20 +323,20 @@ def main() -> None:
     cases = unseen_cases(args.roads, args.workers)
     sumo = drive_metrics(sumo_trajectories(cases))
     print("sumo", sumo, flush=True)
-    rows, commands = previous_rows(args.only)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=ROOT).stdout.strip()  # fmt: skip
     command = f"python bench/reward_terms.py --roads {args.roads} --workers {args.workers}"
     if args.only:
         command += " --only " + " ".join(f"'{name}'" for name in args.only)
-    commands.append(f"`{command}` (commit {commit})")
+    command = f"`{command}` (commit {commit})"
+    rows: list[dict] = []
     with RolloutPool(args.workers) as pool:
         for name, spec in CANDIDATES.items():
             if args.only and name not in args.only:
                 continue
             rows.append(candidate_row(name, spec, data, cases, pool))
             print({**rows[-1], **gaps(rows[-1], sumo)}, flush=True)
-            write_report(rows, sumo, cases, commands, args.roads)
+            save(rows, sumo, cases, command, args.roads, args.only)
 
 
 if __name__ == "__main__":
