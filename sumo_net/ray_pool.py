@@ -10,12 +10,12 @@ lost (`on_lost`'s result) only if its actor dies again (without `on_lost`: `Work
 
 from __future__ import annotations
 
-import contextlib
 import importlib.util
 import os
 import signal
 import socket
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from functools import partial
@@ -25,7 +25,7 @@ from sumo_net.env import StopSignEnv
 from sumo_net.env_inputs import STEP_LENGTH
 from sumo_net.errors import InputError
 from sumo_net.progress import progress_bar
-from sumo_net.rollout import Case, LostItem, Policy, WorkerError, run_episode
+from sumo_net.rollout import Case, LostItem, Policy, WorkerError, _sigterm_deferred, run_episode
 from sumo_net.trajectory import Trajectory
 
 Item = TypeVar("Item")
@@ -33,6 +33,30 @@ Result = TypeVar("Result")
 
 IN_FLIGHT = 2
 """Calls queued on each actor: the next episode is there when one ends."""
+CLOSE_WAIT_S = 30.0
+"""How long (s) a normal `close` waits for the actors to close their envs before killing them."""
+WAIT_SLICE_S = 0.5
+"""The longest (s) one `ray.wait` of the pool lasts: a SIGTERM is held over it and delivered after."""
+
+
+def _wait(refs: list[Any], num_returns: int, timeout_s: float | None = None) -> list[Any]:
+    """The first `num_returns` of `refs` that are ready (fewer if `timeout_s`, s, passes first).
+
+    Waited for in slices of `WAIT_SLICE_S`, each with a SIGTERM held and delivered after it
+    (`sumo_net.rollout._sigterm_deferred`): Ray runs the Python signal handlers inside its wait, and
+    the command's SIGTERM handler, which raises, came back from Ray 2.61 only once a call ended (an
+    episode, minutes on a long road), and then as a `SystemError` ("returned a result with an
+    exception set"), which the pool took for a failed item: a traceback, exit code 1 rather than
+    143, fresh actors started. Ctrl-C's KeyboardInterrupt Ray raises at once by itself."""
+    import ray
+
+    deadline = None if timeout_s is None else time.monotonic() + timeout_s
+    while True:
+        left = WAIT_SLICE_S if deadline is None else min(WAIT_SLICE_S, deadline - time.monotonic())
+        with _sigterm_deferred():
+            ready, _ = ray.wait(refs, num_returns=num_returns, timeout=max(0.0, left))
+        if len(ready) == num_returns or (deadline is not None and time.monotonic() >= deadline):
+            return ready
 
 
 class EpisodeActor:
@@ -136,7 +160,11 @@ class RayPool:
         self._actor_class = ray.remote(num_cpus=1, max_restarts=0)(EpisodeActor)
         self._actors = [self._new_actor() for _ in range(self.workers)]
         started = [actor.ready.remote() for actor in self._actors]
-        ray.wait(started, num_returns=len(started))  # all up (one dead already: `map` replaces it)
+        try:
+            _wait(started, len(started))  # all up (one dead already: `map` replaces it)
+        except BaseException:  # a signal while they start: no `__exit__` will end them
+            self.close(terminate=True)
+            raise
 
     def _new_actor(self) -> Any:
         return self._actor_class.remote(self.step_length)
@@ -164,11 +192,12 @@ class RayPool:
                 while len(results) < len(items):
                     self._fill(queued, todo, fn_ref, items)
                     heads = [calls[0][1] for calls in queued.values() if calls]  # running calls
-                    [ready], _ = ray.wait(heads, num_returns=1)
+                    [ready] = _wait(heads, 1)
                     actor = next(a for a, calls in queued.items() if calls and calls[0][1] == ready)
                     index, _ = queued[actor].popleft()
                     try:
-                        results[index] = ray.get(ready)
+                        with _sigterm_deferred():  # ready: at once
+                            results[index] = ray.get(ready)
                     except ray.exceptions.RayActorError as error:
                         self._replace(actor, queued, todo)
                         if on_lost is None:
@@ -205,8 +234,9 @@ class RayPool:
         queued[replacement] = deque()
 
     def _replace_actors(self) -> None:
-        """Fresh actors in place of those still busy with the calls of a failed `map`."""
-        self.close()
+        """Fresh actors in place of those still busy with the calls of a failed `map` (ended at once:
+        nobody waits for those calls' results)."""
+        self.close(terminate=True)
         self._actors = [self._new_actor() for _ in range(self.workers)]
 
     def run(
@@ -215,19 +245,25 @@ class RayPool:
         """Run `policy` on every case; the trajectories come back in the order of `cases`."""
         return self.map(partial(run_episode, policy=policy), cases, progress)
 
-    def close(self) -> None:
-        """Close the actors' envs and end the actors; Ray itself stays up for the command's next
-        pool, and shuts down when the command exits."""
+    def close(self, terminate: bool = False) -> None:
+        """Close the actors' envs and end the actors: once they finish their queued calls (at most
+        `CLOSE_WAIT_S`), or at once with `terminate`, as when the pool is left by an exception (a
+        failed item, Ctrl-C, the command's SIGTERM) whose results nobody waits for (before: Ctrl-C
+        waited `CLOSE_WAIT_S` for episodes nobody wanted). A signal that interrupts the wait ends them
+        at once too. Ray itself stays up for the command's next pool, and shuts down when the
+        command exits."""
         import ray
 
-        with contextlib.suppress(ray.exceptions.RayError):  # a dead or stuck actor: killed below
-            ray.get([actor.close.remote() for actor in self._actors], timeout=30)
-        for actor in self._actors:
-            ray.kill(actor)
-        self._actors = []
+        try:
+            if self._actors and not terminate:  # an actor dead or stuck: killed below
+                _wait([actor.close.remote() for actor in self._actors], len(self._actors), CLOSE_WAIT_S)
+        finally:
+            for actor in self._actors:
+                ray.kill(actor)
+            self._actors = []
 
     def __enter__(self) -> RayPool:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type | None, *exc: object) -> None:
+        self.close(terminate=exc_type is not None)

@@ -1,11 +1,15 @@
 """The Ray backend (issue 25): an address that cannot be joined is one line, at once, and changes
 nothing (a finished evaluation in `--out` stays); an actor that dies mid-batch fails only its case,
-and only if it dies running it twice (it may have died of something else: the local pool's rule)."""
+and only if it dies running it twice (it may have died of something else: the local pool's rule); a
+SIGTERM or Ctrl-C while the pool waits in Ray stops it at once, as itself, and leaves no actor."""
 
 from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +20,8 @@ from apprentice.evaluation.batch import load_batch
 from sumo_net.ranges import KMH
 from tests.apprentice.test_evaluation import KillsItsWorkerAt50
 from tests.conftest import ROOT
-from tests.reliability.helpers import apprentice, assert_bad_input, snapshot
+from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input, snapshot
+from tests.reliability.test_termination import assert_none_left
 
 pytest.importorskip("ray")
 
@@ -107,3 +112,55 @@ def test_an_actor_killed_mid_batch_fails_only_its_case(dies, local_ray, run, bat
     else:
         assert killed == "" and not marker.exists()
     assert (tmp_path / "out" / "evaluation.json").is_file()
+
+
+STOPPED_MID_MAP = """
+import sys, time
+import ray
+from apprentice.cli.main import Terminated, _sigterm_raises
+from sumo_net.ray_pool import RayPool
+
+def sleeps(env, item):  # an episode longer than the test: the pool is in Ray's wait when signalled
+    time.sleep(600)
+
+with _sigterm_raises():
+    try:
+        with RayPool(2) as pool:
+            print(*ray.get([actor.ready.remote() for actor in pool._actors]), flush=True)
+            pool.map(sleeps, [0, 1, 2, 3])
+    except (Terminated, KeyboardInterrupt) as stop:
+        print(type(stop).__name__, flush=True)
+"""
+"""A command's RayPool (the CLI's SIGTERM handling) in a map whose episodes outlast the test; it
+prints its actors' pids, then what stopped it."""
+
+
+@pytest.mark.slow  # starts a Ray of its own (seconds)
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_mid_map_stops_the_pool_at_once_and_leaves_no_actor(how):
+    """SIGTERM (Ctrl-C) while the pool waits in Ray: the command sees `Terminated`
+    (KeyboardInterrupt) within seconds, its actors and Ray are gone with it. Before: SIGTERM came
+    back from Ray's wait only once an episode ended (here never), as a SystemError that the pool
+    took for a failed item (a traceback, exit code 1, fresh actors started), and Ctrl-C waited 30 s
+    for the busy actors before killing them."""
+    with subprocess.Popen(
+        [sys.executable, "-c", STOPPED_MID_MAP], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    ) as process:  # fmt: skip
+        try:
+            actors = [int(pid) for pid in process.stdout.readline().split()]
+            assert len(actors) == 2, process.communicate(timeout=HANG_LIMIT_S)
+            time.sleep(2.0)  # the map's calls queued, the pool in `ray.wait`
+            os.kill(process.pid, how)
+            signalled = time.monotonic()
+            stdout, stderr = process.communicate(timeout=HANG_LIMIT_S)
+            took_s = time.monotonic() - signalled
+        finally:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGKILL)
+    stopped = "Terminated" if how == signal.SIGTERM else "KeyboardInterrupt"
+    assert (process.returncode, stdout.split()) == (0, [stopped]), stderr
+    assert "Traceback" not in stderr, stderr
+    assert took_s < 15.0, took_s
+    assert_none_left(process.pid)
+    assert not [pid for pid in actors if Path(f"/proc/{pid}").exists()]
