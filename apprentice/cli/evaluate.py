@@ -22,7 +22,7 @@ from apprentice.cli.backend_options import add_backend_options, chosen_backend
 from apprentice.cli.commands import help_of
 from apprentice.cli.flag_types import workers as workers_flag
 from apprentice.cli.json_output import add_json_flag
-from apprentice.pipeline import run_lock
+from apprentice.pipeline import Run, run_lock
 from sumo_net.env_inputs import STEP_LENGTH
 from sumo_net.errors import InputError
 
@@ -65,6 +65,23 @@ def _evaluate(args: argparse.Namespace) -> dict:
     return {"summary": evaluation.summary, "headline": evaluation.headline, "wall_s": evaluation.wall_s}
 
 
+def first_evaluation_note(run: Run, evaluation: Path) -> str:
+    """What a bare `report` says before it evaluates the run: the batch file (the default one), and on
+    a run of several roads how that batch reads there and the family test to evaluate instead (before,
+    "the default batch" alone: a family run's report came from the shipped road's cases unannounced)."""
+    from apprentice.evaluation.batch import FAMILY_BATCH
+
+    note = f"{evaluation} holds no evaluation yet: evaluating the default batch {_batch(None)} first"
+    roads = len(run.scenarios)
+    if roads > 1:
+        note += (
+            f"; on this run's {roads} roads, those roads are its seen cases and the batch's own count "
+            f"as unseen (the family test: apprentice evaluate --run {run.folder} --batch "
+            f"{FAMILY_BATCH} --out {evaluation}, then report)"
+        )
+    return note
+
+
 def _report(args: argparse.Namespace) -> None:
     from apprentice.evaluation.resolve import load_run
     from apprentice.evaluation.runner import EVALUATION_DIR
@@ -76,7 +93,7 @@ def _report(args: argparse.Namespace) -> None:
     check_report_folder(out)  # before evaluating first
     with run_lock(run.folder, wait=True):  # the evaluation reported is the one made here
         if not (evaluation / "evaluation.json").is_file():
-            print(f"{evaluation} holds no evaluation yet: evaluating the default batch first")
+            print(first_evaluation_note(run, evaluation))
             run_evaluation(args.run_dir, _batch(None), None, evaluation, args.workers)
         html, markdown = write_report(run, evaluation, out)
     print(f"wrote {html} and {markdown}")

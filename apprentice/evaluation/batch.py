@@ -37,6 +37,9 @@ from sumo_net.scenario import Scenario, ScenarioError
 from sumo_net.trajectory import fair_start, fair_start_on
 
 DEFAULT_BATCH = CONFIGS / "batches" / "default.toml"
+FAMILY_BATCH = CONFIGS / "batches" / "family.toml"
+"""The test of a reward on roads (issue #24): the run's own roads and an unseen family, the batch that
+README and docs/evaluation.md evaluate a run on several roads with."""
 
 
 @dataclass(frozen=True)

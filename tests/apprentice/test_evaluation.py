@@ -108,19 +108,48 @@ def test_report_is_self_contained_and_says_what_is_absent(run, evaluated, tmp_pa
     assert not list(out.rglob("*.partial*"))
 
 
+def _run_copy(run, to):
+    """A copy of the small run that a test may change (its inputs, no evaluation)."""
+    to.mkdir()
+    for name in ("demos.csv", "demos.json", "expert_policy.npz", "girl.json"):
+        shutil.copyfile(run / name, to / name)
+    return to
+
+
+def test_a_bare_report_names_the_batch_it_evaluates_and_on_several_roads_the_family_test(
+    run, limit_drop_scenario, tmp_path
+):
+    """The line a bare `report` prints before it evaluates names the batch file; on a run of several
+    roads it says how that batch reads there and names the family test (before: "the default batch"
+    alone, and a family run's report came from the shipped road's cases unannounced)."""
+    from apprentice.cli.evaluate import first_evaluation_note
+    from apprentice.evaluation.batch import FAMILY_BATCH
+    from apprentice.evaluation.resolve import load_run
+
+    one_road = first_evaluation_note(load_run(run), run / "evaluation")
+    assert f"default batch {DEFAULT_BATCH} first" in one_road and "family" not in one_road
+    roads = _run_copy(run, tmp_path / "roads")
+    (roads / "config.toml").write_text(
+        f'[scenario]\npaths = ["{DEFAULT_SCENARIO}", "{limit_drop_scenario.folder}"]\n'
+    )
+    note = first_evaluation_note(load_run(roads), roads / "evaluation")
+    assert f"default batch {DEFAULT_BATCH} first" in note and "2 roads" in note
+    assert f"--run {roads} --batch {FAMILY_BATCH} --out {roads / 'evaluation'}" in note
+    assert FAMILY_BATCH.is_file()
+
+
 @pytest.mark.slow  # among make test's five longest (pytest --durations): make test-all
-def test_report_evaluates_first_when_the_run_has_no_evaluation(run, tmp_path, monkeypatch):
-    """A bare `report` runs the default batch first; here the default batch is swapped for a tiny one."""
+def test_report_evaluates_first_when_the_run_has_no_evaluation(run, tmp_path, monkeypatch, capsys):
+    """A bare `report` runs the default batch first, naming it; here the default batch is swapped for
+    a tiny one."""
     import apprentice.evaluation.batch as evaluate
 
     tiny = tmp_path / "tiny.toml"
     tiny.write_text(f'[[case]]\nid = "road-60"\nspeed_kmh = 60\nscenario = "{DEFAULT_SCENARIO}"\n')
     monkeypatch.setattr(evaluate, "DEFAULT_BATCH", tiny)
-    copy = tmp_path / "run"
-    copy.mkdir()
-    for name in ("demos.csv", "demos.json", "expert_policy.npz", "girl.json"):
-        shutil.copyfile(run / name, copy / name)
+    copy = _run_copy(run, tmp_path / "run")
     assert main(["report", "--run", str(copy), "--workers", "0"]) == 0
+    assert f"evaluating the default batch {tiny} first" in capsys.readouterr().out
     assert (copy / "evaluation" / "evaluation.json").is_file()
     assert "data:image/png;base64," in (copy / "report" / "report.html").read_text()
 
