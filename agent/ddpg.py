@@ -59,6 +59,7 @@ import torch
 from torch import nn
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers
+from agent.ddpg_keep import KEEP_RULES, Candidates, keep_by_validation
 from agent.ddpg_stop import best_episode, finished, solved_check, stop_reason
 from agent.ddpg_update import UPDATES, Learner
 from agent.ddpg_vector import training_round
@@ -112,6 +113,13 @@ EGOS = Range(1, 1024, "egos", integer=True)
 
 SMOOTHING_CLIP = Range(0.0, 2.0, open_low=True)
 """TD3's bound c on the target smoothing noise, on the pedal in [−1, 1]: beyond 2 it bounds nothing."""
+
+KEEP_PER_ROAD = Range(1, 50, "actors", integer=True)
+"""Candidate actors per greedy road (`keep = "validation"`): 50 × 12 roads × 72 cases are 43,200 greedy
+episodes, hours."""
+
+VALIDATION_STARTS = Range(1, 100, "starts", integer=True)
+"""Validation start speeds per road (`keep = "validation"`)."""
 
 POLICY_DELAY = Range(1, 100, "updates", integer=True)
 """Critic updates per actor update (TD3's delay, 2 in the paper)."""
@@ -196,6 +204,20 @@ class DDPGConfig:
     with the most successes (then the best mean return) rather than a success on an easy road (on
     configs/family_rules.toml's 12 roads the greedy return of a success ranges −0.33 to −0.42 by road),
     and the run is solved at the first check where every case succeeds (`agent.ddpg_stop`)."""
+    keep: str = "greedy"
+    """Which actor the run keeps (`agent.ddpg_keep.KEEP_RULES`): `greedy` that of the best greedy check
+    (`patience`, `agent.ddpg_stop.best_episode`); `validation` the best, on a validation batch of the
+    training roads after training, of each road's `keep_per_road` best greedy checks and the last actor
+    (`agent.ddpg_keep`: most successes, then the best mean return). Training is the same either way."""
+    keep_per_road: int = 1
+    """With `keep = "validation"`: the candidate actors per greedy road, its best all-start greedy
+    successes by mean greedy return."""
+    validation_starts: int = 6
+    """With `keep = "validation"`: start speeds per road of the validation batch, drawn uniformly in
+    `validation_speeds` from a seed stream of its own, each capped by
+    `sumo_net.trajectory.fair_start_on`."""
+    validation_speeds: tuple[float, float] = (30.0 / MS_TO_KMH, 90.0 / MS_TO_KMH)
+    """Range (m/s) of the validation's start speeds: those of the family batch (30–90 km/h)."""
     scenario: str | tuple[str, ...] | None = None
     """Training road (folder or .sumocfg; None: `sumo_net.DEFAULT_SCENARIO`), or several: each training
     episode draws one (`episode_road`), the greedy evaluations take them in turn."""
@@ -241,6 +263,7 @@ class DDPGConfig:
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
         object.__setattr__(self, "start_speeds", tuple(float(v) for v in self.start_speeds))
         object.__setattr__(self, "greedy_speeds", tuple(float(v) for v in self.greedy_speeds))
+        object.__setattr__(self, "validation_speeds", tuple(float(v) for v in self.validation_speeds))
         if isinstance(self.scenario, str | Path):
             object.__setattr__(self, "scenario", str(self.scenario))
         elif self.scenario is not None:
@@ -255,6 +278,7 @@ class DDPGConfig:
             GRADIENT_STEPS.check("DDPG gradient_steps", self.gradient_steps)
         if self.greedy_roads not in GREEDY_ROADS:
             raise InputError(f"DDPG greedy_roads must be one of {', '.join(GREEDY_ROADS)}")
+        self._check_keep()
         if self.start_cap not in START_CAPS:
             raise InputError(f"DDPG start_cap must be one of {', '.join(START_CAPS)}")
         if self.noise_side not in NOISE_SIDES:
@@ -300,6 +324,20 @@ class DDPGConfig:
         HIDDEN_WIDTH.check_all("DDPG hidden", self.hidden)
         START_SPEED_MS.check_all("DDPG start_speeds", self.start_speeds)
         START_SPEED_MS.check_all("DDPG greedy_speeds", self.greedy_speeds)
+
+    def _check_keep(self) -> None:
+        """`keep` and its keys: a known rule; validation with the roads in turn (checks of every road
+        already compare every road), on a range of two speeds."""
+        if self.keep not in KEEP_RULES:
+            raise InputError(f"DDPG keep must be one of {', '.join(KEEP_RULES)}, got {self.keep!r}")
+        if self.keep == "validation" and self.greedy_roads == "every":
+            raise InputError('DDPG keep = "validation" needs greedy_roads = "turn"')
+        KEEP_PER_ROAD.check("DDPG keep_per_road", self.keep_per_road)
+        VALIDATION_STARTS.check("DDPG validation_starts", self.validation_starts)
+        START_SPEED_MS.check_all("DDPG validation_speeds", self.validation_speeds)
+        low, high = self.validation_speeds
+        if low > high:
+            raise InputError(f"DDPG validation_speeds must be [low, high], got [{low:g}, {high:g}]")
 
     @property
     def every_road(self) -> bool:
@@ -506,12 +544,16 @@ class TrainingState:
         """The actor's weights after the check `best_episode` picks so far."""
         self.partial = config.every_road
         """Whether checks short of a success everywhere may be kept (`best_episode`)."""
+        self.candidates = Candidates(config.keep_per_road) if config.keep == "validation" else None
+        """With `keep = "validation"`: each road's best checks' actors (`agent.ddpg_keep`)."""
 
     def keep_if_best(self, row: dict[str, Any]) -> None:
         """Keep the actor's weights (those the greedy run of `row`, the last logged, used) if it
-        succeeded with the best return yet."""
+        succeeded with the best return yet, and offer them to the validation's candidates."""
         if row["episode"] == best_episode(self.log, self.partial):
             self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
+        if self.candidates is not None:
+            self.candidates.offer(row, self.learner.actor)
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -521,6 +563,7 @@ class TrainingState:
             "noise": self.noise.state_dict(),
             "log": self.log,
             "best_actor": self.best_actor,
+            "candidates": None if self.candidates is None else self.candidates.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -531,6 +574,8 @@ class TrainingState:
         self.noise.load_state_dict(state["noise"])
         self.log = list(state["log"])
         self.best_actor = state["best_actor"]
+        if self.candidates is not None:
+            self.candidates.load_state_dict(state["candidates"])
 
 
 def train_ddpg(
@@ -566,12 +611,29 @@ def train_ddpg(
     finally:
         egos.env.close()
         torch.set_num_threads(threads)
+    return _result(run, config, reward, out, record)
+
+
+def _result(
+    run: TrainingState, config: DDPGConfig, reward: Reward, out: Path, record: dict[str, Any]
+) -> DDPGResult:
+    """The trained run's result: the kept actor (the greedy rule's, or the validation's with
+    `keep = "validation"`) saved as `ddpg_policy.pt` with what the run did."""
+    settings = config.greedy_settings()
     table = pd.DataFrame(run.log, columns=list(LOG_COLUMNS))
     first, best = solved_check(run.log, config), best_episode(run.log, config.every_road)
     reason = stop_reason(run.log, config, settings.speeds)
     episodes = run.log[-1]["episodes"] if run.log else 0
-    about = {**record, "episodes": episodes, "solved_episode": first, "policy_episode": best,
-             "stop_reason": reason}  # fmt: skip
+    kept = {"policy_episode": best}
+    if run.candidates is not None:
+        last = {"check": len(run.log), "actor": copy.deepcopy(run.learner.actor.state_dict())}
+        chosen = keep_by_validation(run.candidates, last, config, reward, out)
+        run.best_actor, kept["policy_episode"] = chosen["actor"], chosen["check"]
+        kept["validation_seconds"] = chosen["seconds"]
+        reason += (f"; kept by validation: the actor of check {chosen['check']} "
+                   f"({chosen['source']}), {chosen['validation_successes']} of "
+                   f"{chosen['validation_cases']} validation cases (validation.csv)")  # fmt: skip
+    about = {**record, "episodes": episodes, "solved_episode": first, **kept, "stop_reason": reason}
     if run.best_actor is not None:
         run.learner.actor.load_state_dict(run.best_actor)
     policy = DDPGPolicy.from_layers(linear_layers(run.learner.actor), about)

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from agent.actor import Layers, actor_forward
+from agent.actor import Layers, actor_forward_batch
 from agent.ego_reward import RewardedEgos
-from irl.policy_features import single_state_features
+from irl.policy_features import batch_state_features
 from irl.reward import Reward
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.trajectory import Trajectory, success
@@ -92,37 +92,63 @@ def _greedy_starts(
 ) -> list[dict[str, Any]]:
     """The greedy runs from each start speed (m/s) on the check's road, or on every road (road-major),
     egos `first`… at once; each run's columns."""
-    n, count, roads = egos.env.num_envs, settings.cases(), len(egos.env.roads)
-    index = np.arange(first, first + count)
-    road = np.zeros(n, dtype=np.int64)
-    road[index] = (
-        np.arange(count) // len(settings.speeds)
+    count, per_road = settings.cases(), len(settings.speeds)
+    road = (
+        np.arange(count) // per_road
         if settings.every_road
-        else episode_road(settings.seed, episode, "greedy", roads)
+        else np.full(count, episode_road(settings.seed, episode, "greedy", len(egos.env.roads)))
     )
-    mask, speeds = np.zeros(n, dtype=bool), np.full(n, settings.speeds[0])
-    mask[index], speeds[index] = True, np.tile(settings.speeds, count // len(settings.speeds))
+    speeds = np.tile(settings.speeds, count // per_road)
     seed = episode_seed(settings.seed, episode, "greedy")
-    options = {"initial_speed": speeds, "start_position": np.nan, "road": road}
+    return drive_greedy(
+        egos, [layers], np.zeros(count, np.int64), road, speeds, seed, settings.gamma, first
+    )
+
+
+def drive_greedy(
+    egos: RewardedEgos,
+    actors: list[Layers],
+    owner: np.ndarray,
+    road: np.ndarray,
+    speeds: np.ndarray,
+    seed: int,
+    gamma: float,
+    first: int = 0,
+) -> list[dict[str, Any]]:
+    """Drive egos `first`, `first + 1`, … at once without noise, ego `first + j` by the actor
+    `actors[owner[j]]` (float64 layers) from the departure of road `road[j]` at `speeds[j]` (m/s), every
+    one reset with SUMO seed `seed`; each run's columns (`_verdict`), in the egos' order. The actors act
+    on all their egos as one batch (`actor_forward_batch`, each row exactly `actor_forward`'s)."""
+    n, count = egos.env.num_envs, len(owner)
+    index = np.arange(first, first + count)
+    mask, all_roads, all_speeds = np.zeros(n, dtype=bool), np.zeros(n, np.int64), np.full(n, speeds[0])
+    mask[index], all_roads[index], all_speeds[index] = True, road, speeds
+    options = {"initial_speed": all_speeds, "start_position": np.nan, "road": all_roads}
     obs, info = egos.reset(mask, [seed if m else None for m in mask], options)
-    states = {i: [info["state"][i].copy()] for i in index.tolist()}
-    pedals: dict[int, list[float]] = {i: [] for i in index.tolist()}
-    returns, discount, ends = dict.fromkeys(states, 0.0), 1.0, {}
+    states = [[info["state"][i].copy()] for i in index.tolist()]
+    pedals: list[list[float]] = [[] for _ in range(count)]
+    returns, discount, ends = np.zeros(count), 1.0, {}
     actions = np.zeros((n, 1), dtype=np.float32)
-    running = index
+    running = np.arange(count)
     while running.size:
-        for i in running.tolist():
-            pedals[i].append(actor_forward(layers, single_state_features(obs[i])))
-            actions[i, 0] = pedals[i][-1]
-        obs, rewards, terminated, truncated, info = egos.step(actions, running)
-        for i in running.tolist():
-            states[i].append(info["state"][i].copy())
-            returns[i] += discount * rewards[i]
-            if terminated[i] or truncated[i]:
-                ends[i] = (str(info["outcome"][i]), float(info["d_final"][i]))
-        discount *= settings.gamma
-        running = np.array([i for i in running.tolist() if i not in ends], dtype=np.int64)
-    return [_verdict(states[i], pedals[i], returns[i], ends[i], int(road[i])) for i in index.tolist()]
+        for k, layers in enumerate(actors):
+            mine = running[owner[running] == k]
+            if mine.size:
+                pedal = actor_forward_batch(layers, batch_state_features(obs[first + mine]))
+                actions[first + mine, 0] = pedal
+                for j, p in zip(mine.tolist(), pedal.tolist(), strict=True):
+                    pedals[j].append(p)
+        obs, rewards, terminated, truncated, info = egos.step(actions, first + running)
+        returns[running] += discount * rewards[first + running]
+        for j in running.tolist():
+            states[j].append(info["state"][first + j].copy())
+            if terminated[first + j] or truncated[first + j]:
+                ends[j] = (str(info["outcome"][first + j]), float(info["d_final"][first + j]))
+        discount *= gamma
+        running = np.array([j for j in running.tolist() if j not in ends], dtype=np.int64)
+    return [
+        _verdict(states[j], pedals[j], float(returns[j]), ends[j], int(road[j])) for j in range(count)
+    ]
 
 
 def _verdict(

@@ -95,6 +95,18 @@ CONFIGS = {  # a config's text, the key its error must name
     "negative DDPG target noise": ("[ddpg]\ntarget_noise = -0.2", "target_noise"),
     "DDPG target noise clip 0": ("[ddpg]\ntarget_noise_clip = 0.0", "target_noise_clip"),
     "DDPG twin critics 1": ("[ddpg]\ntwin_critics = 1", "twin_critics"),
+    "an unknown DDPG keep rule": ('[ddpg]\nkeep = "best"', "keep"),
+    "no DDPG candidates per road": ("[ddpg]\nkeep_per_road = 0", "keep_per_road"),
+    "1000 DDPG validation starts": ("[ddpg]\nvalidation_starts = 1000", "validation_starts"),
+    "DDPG validation speeds reversed": ("[ddpg]\nvalidation_speeds = [25.0, 8.0]", "validation_speeds"),
+    "a 1000 m/s DDPG validation start": (
+        "[ddpg]\nvalidation_speeds = [8.0, 1000.0]",
+        "validation_speeds",
+    ),
+    "DDPG validation with checks of every road": (
+        '[ddpg]\nkeep = "validation"\ngreedy_roads = "every"',
+        "keep",
+    ),
     "a 300-character run name": (f'[run]\nname = "{LONG_NAME}"', "name"),
     "a million family roads": ('[scenario]\nfamily = "f.toml"\nn = 1000000', "n (the number of roads"),
     "a 1000 km/h summary start": ("[summary]\nspeeds_kmh = [1000.0]", "speeds_kmh"),

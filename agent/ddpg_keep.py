@@ -1,0 +1,201 @@
+"""DDPG's kept actor chosen on a validation batch of the training roads (`DDPGConfig.keep`).
+
+The greedy rule (`keep = "greedy"`, `agent.ddpg_stop.best_episode`) keeps the actor of the check whose
+greedy run succeeded from every greedy start with the highest mean return. With the roads in turn that
+check saw one road, so the choice is partly its road's luck: a success's greedy return ranges −0.33 to
+−0.42 by road on configs/family_rules.toml, and with 600 episodes seed 1 kept a later actor, better on
+its road, that drives 64.3 / 31.1 % of the family batch where the 300-episode one drives 80.0 / 85.1 %
+(bench/reward_roads.md, "DDPG with twice the episodes"). `keep = "validation"`:
+
+1. During training, `Candidates` holds the actors of each road's `keep_per_road` best checks: greedy
+   successes from every start on that road, by mean greedy return (the earlier check on ties). The
+   greedy rule's pick is always one of them, being the best on its own road. The last actor joins them
+   at the end. Each is 9·64 + 64·64 + 64 + … ≈ 4,900 floats, so the memory and the checkpoint stay small.
+2. After training, `validate` drives every candidate without noise on `validation_cases`: every road of
+   the config from its departure at `validation_starts` speeds drawn uniformly in `validation_speeds`
+   from a stream of the seed of its own (so not the evaluation batch's grid of 30, 40, … 90 km/h), each
+   capped by `sumo_net.trajectory.fair_start_on`, the cap of the evaluation's batches. The egos of
+   several candidates share one vector simulation (`agent.greedy.drive_greedy`).
+3. The kept actor has the most validation successes (`sumo_net.trajectory.success`), then the highest
+   mean validation return Σγ^k r_k, then the earlier check (`kept_row`).
+
+Training is untouched (the validation runs after it, in a simulation of its own), so the log and the
+stop rule are the greedy rule's, bit for bit. `validation.csv` in the DDPG folder holds a row per
+candidate, `validation_cases.csv` the cases.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import time
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from agent.actor import Layers
+from agent.greedy import drive_greedy, float64_layers, rewarded_egos
+from irl.reward import Reward
+from sumo_net.files import atomic_write
+from sumo_net.trajectory import fair_start_on
+
+if TYPE_CHECKING:
+    from agent.ddpg import DDPGConfig
+
+KEEP_RULES = ("greedy", "validation")
+"""`DDPGConfig.keep`'s values: the greedy checks' best success, or the candidates' best on validation."""
+
+VALIDATION_STREAM = 3
+"""Third entry of the validation's seed sequence [seed, 0, 3]: the training's episodes use [seed,
+episode ≥ 1, 0 | 1 | 2] (`agent.greedy.episode_seed`, `episode_road`), so the stream is its own."""
+
+SIMULATION_EGOS = 512
+"""Egos per validation simulation at most: the candidates are driven in groups that fit."""
+
+VALIDATION_COLUMNS = (
+    "check", "source", "greedy_road", "greedy_return", "validation_successes", "validation_cases",
+    "validation_return", "validation_success", "kept",
+)  # fmt: skip
+"""`validation.csv`, a row per candidate: its check (log row; the last for the last actor), `source`
+(`road best` or `last`), the check's greedy road and mean greedy return, its successes of the
+validation's cases, their mean return Σγ^k r_k, each case's "S"/"F" (`validation_cases.csv`'s order),
+and whether it is the kept actor."""
+
+
+class Candidates:
+    """The actors of each greedy road's `per_road` best all-start successes (step 1 of the module)."""
+
+    def __init__(self, per_road: int) -> None:
+        self.per_road = per_road
+        self.by_road: dict[int, list[dict[str, Any]]] = {}
+        """Road → its best checks, best first: {"check", "road", "greedy_return", "actor"}."""
+
+    def offer(self, row: dict[str, Any], actor: torch.nn.Module) -> None:
+        """Keep the actor of the log row `row` (the greedy run that used it) if it succeeded from every
+        start and is among its road's `per_road` best."""
+        if not row["greedy_success"]:
+            return
+        best = self.by_road.setdefault(int(row["greedy_road"]), [])
+        if len(best) == self.per_road and row["greedy_return"] <= best[-1]["greedy_return"]:
+            return
+        entry = {"check": int(row["episode"]), "road": int(row["greedy_road"]),
+                 "greedy_return": float(row["greedy_return"]),
+                 "actor": copy.deepcopy(actor.state_dict())}  # fmt: skip
+        best.append(entry)
+        best.sort(key=lambda e: (-e["greedy_return"], e["check"]))
+        del best[self.per_road :]
+
+    def entries(self) -> list[dict[str, Any]]:
+        """Every candidate, by check."""
+        return sorted((e for best in self.by_road.values() for e in best), key=lambda e: e["check"])
+
+    def state_dict(self) -> list[dict[str, Any]]:
+        return self.entries()
+
+    def load_state_dict(self, state: list[dict[str, Any]]) -> None:
+        self.by_road = {}
+        for entry in state:
+            self.by_road.setdefault(entry["road"], []).append(dict(entry))
+        for best in self.by_road.values():
+            best.sort(key=lambda e: (-e["greedy_return"], e["check"]))
+
+
+def validation_cases(config: DDPGConfig, scenarios: list[Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The validation's cases, road-major: (road index (M,), start speed m/s (M,)). Per road,
+    `validation_starts` speeds uniform in `validation_speeds` from the stream [seed, 0,
+    `VALIDATION_STREAM`], each capped by `fair_start_on` on the road (`scenarios`, the loaded roads in
+    the config's order); starts the cap makes equal are one case, as in the evaluation's batches."""
+    rng = np.random.default_rng([config.seed, 0, VALIDATION_STREAM])
+    low, high = config.validation_speeds
+    drawn = rng.uniform(low, high, (len(scenarios), config.validation_starts))
+    roads, speeds = [], []
+    for r, scenario in enumerate(scenarios):
+        fair = np.unique([fair_start_on(float(v), scenario) for v in drawn[r]])
+        roads += [r] * len(fair)
+        speeds += fair.tolist()
+    return np.array(roads, dtype=np.int64), np.array(speeds)
+
+
+def validate(
+    actors: list[Layers], config: DDPGConfig, reward: Reward
+) -> tuple[list[list[dict[str, Any]]], tuple[np.ndarray, np.ndarray]]:
+    """Drive each actor (float64 layers) on every validation case without noise, the actors' egos in
+    groups of one simulation (`SIMULATION_EGOS`); each actor's runs (`agent.greedy.drive_greedy`'s
+    columns, in the cases' order) and the cases."""
+    settings = config.greedy_settings()
+    seed = int(np.random.SeedSequence([config.seed, 0, VALIDATION_STREAM]).generate_state(1)[0])
+    roads = len(config.scenario) if isinstance(config.scenario, tuple) else 1
+    most = roads * config.validation_starts  # cases before the equal ones merge
+    group = max(1, SIMULATION_EGOS // most)
+    egos = rewarded_egos(settings, reward, min(group, len(actors)) * most)
+    runs: list[list[dict[str, Any]]] = []
+    try:
+        road, speeds = validation_cases(config, [r.scenario for r in egos.env.roads])
+        for start in range(0, len(actors), group):
+            chunk = actors[start : start + group]
+            owner = np.repeat(np.arange(len(chunk)), len(road))
+            tiled = (np.tile(road, len(chunk)), np.tile(speeds, len(chunk)))
+            done = drive_greedy(egos, chunk, owner, *tiled, seed, config.gamma)
+            runs += [done[k * len(road) : (k + 1) * len(road)] for k in range(len(chunk))]
+    finally:
+        egos.env.close()
+    return runs, (road, speeds)
+
+
+def kept_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The candidate kept: the most validation successes, then the best mean return, then the earlier
+    check."""
+    return max(rows, key=lambda r: (r["validation_successes"], r["validation_return"], -r["check"]))
+
+
+def keep_by_validation(
+    candidates: Candidates, last: dict[str, Any], config: DDPGConfig, reward: Reward, out: Path
+) -> dict[str, Any]:
+    """Validate the candidates and the last actor (`last`: {"check", "actor"}), write
+    `validation.csv` and `validation_cases.csv` into `out`; the kept row, with its "actor" weights
+    and the validation's wall time (s, "seconds")."""
+    clock = time.perf_counter()
+    entries = [{**e, "source": "road best"} for e in candidates.entries()]
+    if all(e["check"] != last["check"] for e in entries):
+        entries.append({**last, "road": -1, "greedy_return": float("nan"), "source": "last"})
+    actors = [float64_layers(_layers(e["actor"])) for e in entries]
+    runs, cases = validate(actors, config, reward)
+    rows = [_row(e, r) for e, r in zip(entries, runs, strict=True)]
+    kept = kept_row(rows)
+    for row in rows:
+        row["kept"] = row is kept
+    _write(out / "validation.csv", VALIDATION_COLUMNS, rows)
+    pairs = [{"road": int(r), "speed": float(v)} for r, v in zip(*cases, strict=True)]
+    _write(out / "validation_cases.csv", ("road", "speed"), pairs)
+    actor = entries[rows.index(kept)]["actor"]
+    return {**kept, "actor": actor, "seconds": time.perf_counter() - clock}
+
+
+def _row(entry: dict[str, Any], runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """A `validation.csv` row of one candidate from its validation runs."""
+    return {
+        "check": entry["check"], "source": entry["source"], "greedy_road": entry["road"],
+        "greedy_return": entry["greedy_return"],
+        "validation_successes": sum(r["greedy_success"] for r in runs),
+        "validation_cases": len(runs),
+        "validation_return": float(np.mean([r["greedy_return"] for r in runs])),
+        "validation_success": "".join("S" if r["greedy_success"] else "F" for r in runs),
+    }  # fmt: skip
+
+
+def _layers(actor: dict[str, torch.Tensor]) -> Layers:
+    """(weight, bias) numpy pairs of an actor's state dict, in layer order."""
+    weights = [v.numpy() for k, v in actor.items() if k.endswith("weight")]
+    biases = [v.numpy() for k, v in actor.items() if k.endswith("bias")]
+    return list(zip(weights, biases, strict=True))
+
+
+def _write(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    def write(handle: IO[str]) -> None:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    atomic_write(path, write)
