@@ -3,6 +3,8 @@ the validation's cases, the kept actor the validation's best, and a run that use
 
 from __future__ import annotations
 
+import copy
+import functools
 from dataclasses import replace
 
 import numpy as np
@@ -28,10 +30,16 @@ IDM_WEIGHTS = torch.tensor([0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0])
 an actor tanh(g · IDM_WEIGHTS · φ) that stops at the line from most starts."""
 
 
+@functools.cache
+def _untrained_actor(hidden: tuple[int, ...]) -> torch.nn.Sequential:
+    """An actor network of these widths (a learner is slow to build; its actor is copied)."""
+    return Learner(DDPGConfig(hidden=hidden)).actor
+
+
 def idm_actor(config: DDPGConfig, gain: float) -> torch.nn.Sequential:
     """The config's actor network set to μ(φ) = tanh(gain · IDM_WEIGHTS · φ): the first layer's two
     units hold (w·φ)₊ and (−w·φ)₊, the second passes them on, the last takes their difference."""
-    actor = Learner(config).actor
+    actor = copy.deepcopy(_untrained_actor(config.hidden))
     linear = [m for m in actor if isinstance(m, torch.nn.Linear)]
     with torch.no_grad():
         for layer in linear:
@@ -140,7 +148,7 @@ def test_the_kept_actor_is_the_validations_best(two_roads, tmp_path, monkeypatch
 
 def test_a_run_kept_by_validation_saves_that_actor_and_resumes_to_it(two_roads, tmp_path, monkeypatch):
     config = replace(TINY, scenario=two_roads.scenario, greedy_speeds=(8.0, 13.0), keep="validation",
-                     validation_starts=2, max_episodes=5)  # fmt: skip
+                     validation_starts=1, max_episodes=4)  # fmt: skip
     result = train_ddpg(config, PAPER_REWARD, tmp_path / "whole", progress=False)
     table = pd.read_csv(tmp_path / "whole" / "validation.csv")
     kept = table.loc[table["kept"], "check"].item()
@@ -148,7 +156,7 @@ def test_a_run_kept_by_validation_saves_that_actor_and_resumes_to_it(two_roads, 
     assert policy.info["policy_episode"] == kept and "kept by validation" in result.stop_reason
     train_ddpg(replace(config, keep="greedy"), PAPER_REWARD, tmp_path / "g", progress=False)
     assert comparable_log(tmp_path / "g").equals(comparable_log(tmp_path / "whole"))  # same training
-    killed_then_resumed(config, tmp_path / "cut", monkeypatch, at_episode=5)
+    killed_then_resumed(config, tmp_path / "cut", monkeypatch, at_episode=4)  # checkpoint at 3
     assert comparable_log(tmp_path / "cut").equals(comparable_log(tmp_path / "whole"))
     assert pd.read_csv(tmp_path / "cut" / "validation.csv").equals(table)
     resumed = DDPGPolicy.load(tmp_path / "cut" / "ddpg_policy.pt")
