@@ -209,9 +209,10 @@ class DDPGConfig:
     (`patience`, `agent.ddpg_stop.best_episode`); `validation` the best, on a validation batch of the
     training roads after training, of each road's `keep_per_road` best greedy checks and the last actor
     (`agent.ddpg_keep`: most successes, then the best mean return). Training is the same either way."""
-    keep_per_road: int = 1
+    keep_per_road: int = 2
     """With `keep = "validation"`: the candidate actors per greedy road, its best all-start greedy
-    successes by mean greedy return."""
+    successes by mean greedy return (1 would have kept a worse actor on seed 2 of `make train`'s
+    reward: 55 against 59 of 63 validation cases, bench/reward_roads.md)."""
     validation_starts: int = 6
     """With `keep = "validation"`: start speeds per road of the validation batch, drawn uniformly in
     `validation_speeds` from a seed stream of its own, each capped by
