@@ -37,7 +37,8 @@ Hyperparameters: Table I's γ and learning rates; the rest is ours and documente
 `DDPGConfig`. Determinism: training in one vector env of this process, every episode reset with a
 seed derived from the config's, numpy generators spawned from it (one noise stream per ego), torch on
 one thread, so a seed and a config give one log, also across `resume` (the checkpoint holds networks,
-optimisers, memory and generator states). When training stops: `agent.ddpg_stop`.
+optimisers, memory and generator states). When training stops: `agent.ddpg_stop`; which actor it keeps:
+`DDPGConfig.keep` (the best greedy check's, or the best on a validation batch: `agent.ddpg_keep`).
 
 Speed (one update per env step is most of the cost): the update runs on `agent.ddpg_fast`'s hand-written
 passes and fused Adam step, bit for bit autograd's (`bench/ddpg_speed.py` measures it).
@@ -489,7 +490,8 @@ class DDPGResult:
     """One row per round of training episodes and its greedy check, `LOG_COLUMNS` (`ddpg_log.csv`)."""
     policy: DDPGPolicy
     """The actor of the best greedy success (`DDPGConfig.patience`), or after the last round if none
-    succeeded (also `ddpg_policy.pt`)."""
+    succeeded; with `keep = "validation"` the validation's best (`agent.ddpg_keep`); also
+    `ddpg_policy.pt`."""
     solved_episode: int | None
     """The check (row) that starts the streak completing the stop rule (`agent.ddpg_stop.solved`), or
     None."""
