@@ -52,14 +52,16 @@ VALIDATION_STREAM = 3
 episode ≥ 1, 0 | 1 | 2] (`agent.greedy.episode_seed`, `episode_road`), so the stream is its own."""
 
 SIMULATION_EGOS = 512
-"""Egos per validation simulation at most: the candidates are driven in groups that fit."""
+"""Egos per validation simulation at most: the candidates are driven in groups that fit (8 candidates
+of configs/family_rules.toml's 56–63 cases each; a group runs until its slowest ego ends)."""
 
 VALIDATION_COLUMNS = (
     "check", "source", "greedy_road", "greedy_return", "validation_successes", "validation_cases",
     "validation_return", "validation_success", "kept",
 )  # fmt: skip
 """`validation.csv`, a row per candidate: its check (log row; the last for the last actor), `source`
-(`road best` or `last`), the check's greedy road and mean greedy return, its successes of the
+(`road best` or `last`), the check's greedy road and mean greedy return (−1 and NaN for the last
+actor unless it is a road's best), its successes of the
 validation's cases, their mean return Σγ^k r_k, each case's "S"/"F" (`validation_cases.csv`'s order),
 and whether it is the kept actor."""
 
@@ -186,7 +188,8 @@ def _row(entry: dict[str, Any], runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _layers(actor: dict[str, torch.Tensor]) -> Layers:
-    """(weight, bias) numpy pairs of an actor's state dict, in layer order."""
+    """(weight, bias) numpy pairs of an actor's state dict, in layer order: `agent.ddpg.linear_layers`
+    for a saved actor, without a network to load it into."""
     weights = [v.numpy() for k, v in actor.items() if k.endswith("weight")]
     biases = [v.numpy() for k, v in actor.items() if k.endswith("bias")]
     return list(zip(weights, biases, strict=True))
