@@ -21,6 +21,7 @@ bootstrap resamples). The `style` column is read here only, to score the result:
     python bench/multi_intent.py [--seeds 0 1 2] [--drivers 10] [--episodes 10] [--rollouts 100]
         [--features stop,progress,comfort smooth] [--workers 2] [--k 3 --name multi_intent_k3]
         [--constants intention --likelihood girl+constants --criterion BIC]
+        [--rules stop=1,overspeed_linear=2]
 
 `--constants intention`: each intention its own constants (b_c, d*, cruise share) and ω
 (`irl.multi_intent_constants`); each intention's optimum is then driven under its own constants.
@@ -167,7 +168,7 @@ def run(args: argparse.Namespace, command: str) -> list[dict]:
             spec = features if "," not in features else tuple(features.split(","))
             settings = ClusterSettings(spec, "rollouts", args.rollouts, k=args.k, seed=seed,
                                        constants=args.constants, likelihood=args.likelihood,
-                                       criterion=args.criterion)  # fmt: skip
+                                       criterion=args.criterion, rules=args.rules)  # fmt: skip
             units, constants, seconds = cached_gradients(path, settings, args.workers)
             summary = clustering(units, settings, seconds, constants)
             with make_pool(args.workers) as pool:
@@ -179,6 +180,7 @@ def run(args: argparse.Namespace, command: str) -> list[dict]:
                     "command": command,
                     "constants": args.constants,
                     "likelihood": args.likelihood,
+                    "rules": args.rules,
                     **scored,
                 }
             )
@@ -245,6 +247,8 @@ def write_report(results: list[dict], command: str, commit: str, name: str = "mu
 
 
 def main() -> None:
+    from apprentice.cli.irl import rule_weights
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--drivers", type=int, default=10, help="drivers per style")
@@ -256,6 +260,8 @@ def main() -> None:
     parser.add_argument("--constants", choices=["fixed", "intention"], default="fixed")
     parser.add_argument("--likelihood", default="girl", help="with --constants intention")
     parser.add_argument("--criterion", default="BIC", help="with --constants intention: BIC or ICL")
+    parser.add_argument("--rules", type=rule_weights, default={},
+                        help="with --constants intention: rule terms' fixed weights")  # fmt: skip
     parser.add_argument("--name", default="multi_intent", help="bench/<name>.md and .json")
     parser.add_argument(
         "--report-only", action="store_true",

@@ -14,7 +14,7 @@ bootstrap intervals) with every intention on the default constants (`fixed`), or
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from irl.multi_intent_constants import (
     select_intentions,
 )
 from irl.reward_features import DEFAULT_REWARD_CONFIG
+from irl.reward_fit import rule_columns
 from irl.reward_terms import check_feature_set, terms_of
 from sumo_net.errors import InputError
 from sumo_net.pools import make_pool
@@ -57,8 +58,10 @@ DRIVER_ROLLOUTS = Range(2, 10_000, "episodes", integer=True)
 class ClusterSettings:
     """How the drivers are clustered: reward features, gradient source, rollouts per driver (None: as
     many as it drove), K (None: chosen by the criterion over 1..k_max), bootstrap resamples and seed;
-    the intentions' constants (`INTENTION_CONSTANTS`), and under `intention` the likelihood and the
-    criterion (`irl.multi_intent_constants`; `fixed` is Σ-GIRL's likelihood and BIC)."""
+    the intentions' constants (`INTENTION_CONSTANTS`), and under `intention` the likelihood, the
+    criterion and the rules, {term: fixed weight}, whose weights every intention shares (GIRL then
+    recovers the style terms', `irl.multi_intent.rule_grid`; `irl.multi_intent_constants`; `fixed`
+    is Σ-GIRL's likelihood and BIC on the simplex)."""
 
     features: str | tuple[str, ...] = "smooth"
     source: str = "rollouts"
@@ -70,6 +73,7 @@ class ClusterSettings:
     constants: str = "fixed"
     likelihood: str = "girl"
     criterion: str = "BIC"
+    rules: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "features", check_feature_set(self.features))
@@ -89,6 +93,9 @@ class ClusterSettings:
                 raise InputError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
         if self.constants == "fixed" and (self.likelihood, self.criterion) != ("girl", "BIC"):
             raise InputError("a likelihood or criterion other than girl, BIC needs constants intention")
+        if self.rules and self.constants == "fixed":
+            raise InputError("rules in the clustering need constants intention")
+        rule_columns(self.rules, self.features)
 
 
 def checked_drivers(path: Path, demos: DemoSet, k: int | None) -> np.ndarray:
@@ -163,6 +170,7 @@ def clustering(
         fit, criteria, cache = select_intentions(
             [IntentUnit(u, c) for u, c in zip(units, constants, strict=True)], settings.features,
             settings.k_max, settings.k, settings.likelihood, settings.criterion, settings.seed,
+            rule_columns(settings.rules, settings.features),
         )  # fmt: skip
         intervals = intention_intervals(fit, cache, settings.bootstrap, settings.seed) \
             if settings.bootstrap else None  # fmt: skip

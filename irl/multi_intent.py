@@ -47,6 +47,10 @@ EM_TOLERANCE = 1e-6
 RESTARTS = 8
 """EM starts per K: each from K distinct drivers' own best ω; the highest likelihood is kept."""
 
+RULE_SCALES = (1e-2, 1e4)
+"""The range of ρ, the style weights' scale against the rules' fixed weights (`rule_grid`): the
+intentions' measured comfort weight runs 5–68 times the stop term's (bench/multi_intent_rules.md)."""
+
 _VARIANCE_FLOOR = 1e-12
 """Relative floor on a row's variance ωᵀ C ω (a parameter whose score is always 0 has none)."""
 
@@ -95,6 +99,23 @@ def simplex_grid(q: int, points: int = GRID_POINTS) -> np.ndarray:
         edges = np.array((-1, *bars, resolution + q - 1))
         rows.append(np.diff(edges) - 1)
     return np.array(rows, dtype=float) / resolution
+
+
+def rule_grid(q: int, rules: dict[int, float], points: int = GRID_POINTS) -> np.ndarray:
+    """(M, q) the ω of the split between rules and style, each row normalised to sum 1: the rule
+    columns at their fixed weights w_r (`rules`, {column: weight > 0}), the style columns ρ u with u
+    on the style simplex (`simplex_grid`) and ρ ∈ {0} ∪ `RULE_SCALES` (log-spaced). L_i does not
+    change with the scale of ω, so the rules' weights set it and the style weights are free ≥ 0
+    (the multi-intent form of `irl.girl.recover_split`: docs/reward.md#the-split-between-rules-and-style)."""
+    style = [c for c in range(q) if c not in rules]
+    scales_count = points if len(style) == 1 else int(np.sqrt(points))
+    directions = simplex_grid(len(style), points // scales_count) if len(style) > 1 else np.ones((1, 1))
+    scales = np.concatenate([[0.0], np.geomspace(*RULE_SCALES, scales_count)])  # (R,)
+    rows = np.zeros((len(scales) * len(directions), q))
+    rows[:, style] = (scales[:, None, None] * directions[None]).reshape(-1, len(style))
+    for column, weight in rules.items():
+        rows[:, column] = weight
+    return rows / rows.sum(axis=1, keepdims=True)
 
 
 def _count(q: int, resolution: int) -> int:
@@ -252,16 +273,18 @@ def scaled(drivers: list[DriverGradient], phi: float) -> list[DriverGradient]:
 
 
 def bootstrap_weights(
-    terms: list[np.ndarray], fit: Mixture, resamples: int, seed: int = 0
-) -> np.ndarray:
+    terms: list[np.ndarray], fit: Mixture, resamples: int, seed: int = 0,
+    grid: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """5 %–95 % intervals (K, q, 2) of each ω_k: every driver's episodes resampled with replacement,
     the responsibilities held at the fit's, and each ω_k re-solved on the grid (`simplex_grid`: steps
-    of 1/108 for q = 3; not polished, which would cost ~0.06 s per intention and resample).
+    of 1/108 for q = 3, or the fit's own, e.g. `rule_grid`; not polished, which would cost ~0.06 s
+    per intention and resample).
 
     terms: each driver's per-episode terms (N_i, d, q), in the order of the fit's drivers.
     """
     rng = np.random.default_rng(seed)
-    grid = simplex_grid(terms[0].shape[2])
+    grid = simplex_grid(terms[0].shape[2]) if grid is None else grid
     samples = np.empty((resamples, *fit.weights.shape))
     for r in range(resamples):
         drawn = [driver_gradient(t[rng.integers(0, len(t), size=len(t))]) for t in terms]

@@ -26,13 +26,23 @@ divided by the over-dispersion φ of the set under the pooled constants. Three l
   `RESOLUTION`²). The constants are part of the intention, and the demonstrations observe them
   directly: this is the likelihood of both halves of the data each intention explains (departure
   from Σ-GIRL, whose intention is ω alone: docs/departures.md);
-- `constants`: the Gaussian alone, ω_k still GIRL's under c_k: the membership from the constants,
-  the one of the three that meets issue 29's ARI target (bench/multi_intent_constants_constants.md).
+- `constants`: the Gaussian alone, ω_k still GIRL's under c_k: the membership from the constants
+  (bench/multi_intent_constants_constants.md);
+- `girl-pooled+constants`: the Gaussian times Σ-GIRL's likelihood of each driver's Jacobian under
+  one set of constants for every intention, the pooled ones c₀ (every driver's responsibility 1):
+  log p_ik = −½ L_i(ω⁰_k; c₀) / φ + log N(ĉ_i; c_k, diag s²), ω⁰_k = argmin_ω Σ_i z_ik L_i(ω; c₀).
+  Ĵ_i(c) is a different random variable under each c, so `girl+constants` compares densities of
+  different data across intentions (measured: its K = 4 on seed 1 is all GIRL's gain, +22 in ℓ, the
+  Gaussian's +0.4); here both factors are densities of the same data (Ĵ_i(c₀), ĉ_i) under every
+  intention, a mixture likelihood proper to the quasi-likelihood's φ. ω⁰_k is the mixture's
+  parameter; the intention's reward is still ω_k, GIRL's under its own c_k on its members
+  (bench/multi_intent_constants_girl_pooled_constants.md).
 
 The c_k step is a robust statistic, not the likelihood's argmax, so this is a generalised EM: ℓ is
 tracked and the best iterate kept. K is given, or chosen over K = 1..K_max by BIC = −2ℓ + p log n or
 ICL = BIC + 2 Σ_ik −z_ik log z_ik (Biernacki, Celeux & Govaert 2000), n the drivers and
-p = K (q − 1) + r K + (K − 1) (+ r for s² under `girl+constants` and `constants`).
+p = K (q − 1) + r K + (K − 1) (+ r for s² under the three with the Gaussian; under
+`girl-pooled+constants` the K (q − 1) are ω⁰_k's, ω_k being derived from the members and c_k).
 """
 
 from __future__ import annotations
@@ -50,6 +60,7 @@ from irl.multi_intent import (
     dispersion,
     driver_gradient,
     scaled,
+    rule_grid,
     simplex_grid,
     statistic,
 )
@@ -60,7 +71,7 @@ RESOLUTION = np.array([0.1, 0.2, 0.01])
 """The step (b_c m/s², d* m, k) each intention's constants are snapped to: well below the styles'
 gaps (b_c 1.6 / 2.2 / 3.4 m/s², k 0.87 / 0.95 / 1.02: docs/multi_intent.md), and each term's column
 of the Jacobians is computed once per snapped value."""
-LIKELIHOODS = ("girl", "girl+constants", "constants")
+LIKELIHOODS = ("girl", "girl+constants", "constants", "girl-pooled+constants")
 CRITERIA = ("BIC", "ICL")
 EM_ITERATIONS = 30
 """Most EM steps per start; it stops sooner when the memberships and constants repeat."""
@@ -104,14 +115,21 @@ class Gradients:
     """Each driver's terms, `DriverGradient` and statistic table on the grid (n, M) under a set of
     constants. GIRL's terms are column by column in the features (each column's baseline is its own,
     `irl.girl.episode_terms`), so term j's column (N_i, d) is computed once per value of the
-    constants j reads (`constants_read`) and shared by every config that agrees on them."""
+    constants j reads (`constants_read`) and shared by every config that agrees on them. `free`:
+    the free parameters of one ω on the grid (q − 1 on the simplex, the style terms' count under
+    rules)."""
 
     units: list[IntentUnit]
     feature_set: str | tuple[str, ...]
     grid: np.ndarray
     phi: float = 1.0
+    free: int | None = None
     _columns: dict = field(default_factory=dict)
     _cache: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.free is None:
+            self.free = self.grid.shape[1] - 1
 
     @functools.cached_property
     def read(self) -> np.ndarray:
@@ -171,13 +189,18 @@ def intention_constants(units: list[IntentUnit], responsibility: np.ndarray) -> 
     return replace(DEFAULT_REWARD_CONFIG, **dict(zip(MEASURED, snapped.tolist(), strict=True)))
 
 
-def pooled_gradients(units: list[IntentUnit], feature_set: str | tuple[str, ...]) -> Gradients:
+def pooled_gradients(
+    units: list[IntentUnit], feature_set: str | tuple[str, ...], rules: dict[int, float] | None = None
+) -> Gradients:
     """The `Gradients` cache, with φ (`irl.multi_intent.dispersion`) from the drivers' Jacobians
-    under the pooled constants (every driver's responsibility 1)."""
-    grid = simplex_grid(len(terms_of(feature_set)))
+    under the pooled constants (every driver's responsibility 1); ω on the simplex, or with `rules`
+    ({column: fixed weight}) on `irl.multi_intent.rule_grid`."""
+    q = len(terms_of(feature_set))
+    grid = rule_grid(q, rules) if rules else simplex_grid(q)
+    free = q - len(rules) if rules else q - 1
     unscaled = Gradients(units, feature_set, grid)
     _, drivers, _ = unscaled.of(intention_constants(units, np.ones(len(units))))
-    return Gradients(units, feature_set, grid, dispersion(drivers, grid))
+    return Gradients(units, feature_set, grid, dispersion(drivers, grid), free=free)
 
 
 def log_densities(
@@ -185,9 +208,14 @@ def log_densities(
     own: np.ndarray, responsibilities: np.ndarray, likelihood: str,
 ) -> np.ndarray:  # fmt: skip
     """(n, K) log p_ik of each driver under each intention (module docstring), ω_k given by its grid
-    index; `own` (n, 3) the drivers' ĉ_i, `responsibilities` (n, K) for the tied s²."""
-    girl = np.column_stack([-0.5 * gradients.of(c)[2][:, j]
-                            for c, j in zip(configs, weights_index, strict=True)])  # fmt: skip
+    index; `own` (n, 3) the drivers' ĉ_i, `responsibilities` (n, K) for the tied s² (and, under
+    `girl-pooled+constants`, the M-step of ω⁰_k on the pooled constants' table)."""
+    if likelihood == "girl-pooled+constants":
+        table = gradients.of(intention_constants(gradients.units, np.ones(len(own))))[2]  # (n, M)
+        girl = -0.5 * table[:, np.argmin(responsibilities.T @ table, axis=1)]
+    else:
+        girl = np.column_stack([-0.5 * gradients.of(c)[2][:, j]
+                                for c, j in zip(configs, weights_index, strict=True)])  # fmt: skip
     if likelihood == "girl":
         return girl
     read = gradients.read
@@ -256,9 +284,9 @@ def fit_k(
         if best is None or fit[4] > best[4]:
             best = fit
     configs, index, priors, z, ell, iterations = best
-    n, q = len(own), gradients.grid.shape[1]
+    n, free = len(own), gradients.free
     r = len(gradients.read)
-    parameters = k * (q - 1) + r * k + (k - 1) + (r if likelihood != "girl" else 0)
+    parameters = k * free + r * k + (k - 1) + (r if likelihood != "girl" else 0)
     value = -2.0 * ell + parameters * np.log(n)
     if criterion == "ICL":
         value += 2.0 * float(-np.sum(z * np.log(np.maximum(z, 1e-300))))
@@ -274,13 +302,14 @@ def select_intentions(
     likelihood: str = "girl+constants",
     criterion: str = "BIC",
     seed: int = 0,
+    rules: dict[int, float] | None = None,
 ) -> tuple[IntentFit, dict[int, float], Gradients]:
     """The fit with K given, or with the lowest `criterion` over K = 1..k_max; each K's value; and
-    the gradients' cache (for the intervals)."""
+    the gradients' cache (for the intervals). `rules`: {column: fixed weight} (`pooled_gradients`)."""
     if likelihood not in LIKELIHOODS or criterion not in CRITERIA:
         raise ValueError(f"likelihood {likelihood!r} / criterion {criterion!r}: expected one of "
                          f"{LIKELIHOODS} / {CRITERIA}")  # fmt: skip
-    gradients = pooled_gradients(units, feature_set)
+    gradients = pooled_gradients(units, feature_set, rules)
     own = driver_constants(units)
     candidates = [k] if k is not None else range(1, min(k_max, len(units)) + 1)
     fits = {c: fit_k(gradients, own, c, likelihood, criterion, seed) for c in candidates}
@@ -300,5 +329,5 @@ def intention_intervals(
         terms = gradients.of(config)[0]
         one = Mixture(fit.weights[c : c + 1], fit.priors[c : c + 1], fit.responsibilities[:, c : c + 1],
                       fit.log_likelihood, fit.criterion, fit.iterations, fit.dispersion)  # fmt: skip
-        out.append(bootstrap_weights(terms, one, resamples, seed)[0])
+        out.append(bootstrap_weights(terms, one, resamples, seed, gradients.grid)[0])
     return np.array(out)

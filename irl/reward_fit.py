@@ -100,22 +100,27 @@ class GirlSettings:
             )
 
     def rule_columns(self) -> dict[int, float]:
-        """`rules` as {feature column: fixed weight}; `InputError` naming a rule that is not a term of
-        the feature set, a weight that is not a positive number, or rules on every term."""
-        if not isinstance(self.rules, Mapping):
-            raise InputError(f"rules must be a table of term = weight, got {self.rules!r}")
-        terms = terms_of(self.features)
-        columns = {}
-        for name, weight in self.rules.items():
-            if name not in terms:
-                raise InputError(f"rule {name!r} is not a term of the features ({', '.join(terms)})")
-            positive = isinstance(weight, int | float) and not isinstance(weight, bool)
-            if not (positive and np.isfinite(weight) and weight > 0):
-                raise InputError(f"rule {name} = {weight!r}: a fixed weight must be a positive number")
-            columns[terms.index(name)] = float(weight)
-        if self.rules and len(columns) == len(terms):
-            raise InputError("rules fix every term: leave one or more style terms for GIRL")
-        return columns
+        """`rules` as {feature column: fixed weight} (`rule_columns`)."""
+        return rule_columns(self.rules, self.features)
+
+
+def rule_columns(rules: Mapping[str, float], features: str | tuple[str, ...]) -> dict[int, float]:
+    """`rules` ({term: fixed weight}) as {feature column: fixed weight}; `InputError` naming a rule that
+    is not a term of the feature set, a weight that is not a positive number, or rules on every term."""
+    if not isinstance(rules, Mapping):
+        raise InputError(f"rules must be a table of term = weight, got {rules!r}")
+    terms = terms_of(features)
+    columns = {}
+    for name, weight in rules.items():
+        if name not in terms:
+            raise InputError(f"rule {name!r} is not a term of the features ({', '.join(terms)})")
+        positive = isinstance(weight, int | float) and not isinstance(weight, bool)
+        if not (positive and np.isfinite(weight) and weight > 0):
+            raise InputError(f"rule {name} = {weight!r}: a fixed weight must be a positive number")
+        columns[terms.index(name)] = float(weight)
+    if rules and len(columns) == len(terms):
+        raise InputError("rules fix every term: leave one or more style terms for GIRL")
+    return columns
 
 
 def fit_girl(

@@ -60,7 +60,7 @@ def _cluster(args: argparse.Namespace) -> None:
 
     settings = ClusterSettings(
         args.features, args.source, args.rollouts, args.k, args.k_max, args.bootstrap, args.seed,
-        args.constants, args.likelihood, args.criterion,
+        args.constants, args.likelihood, args.criterion, args.rules,
     )  # fmt: skip
     summary = cluster(args.demos, settings, args.workers)
     summary["demos"] = str(args.demos)
@@ -189,7 +189,13 @@ def _add_intention_constants(cluster) -> None:
     cluster.add_argument(
         "--likelihood", choices=LIKELIHOODS, default="girl",
         help="with --constants intention: Σ-GIRL's (girl), with the drivers' measured constants "
-        "(girl+constants), or those alone (constants)",
+        "(girl+constants), those alone (constants), or the constants with Σ-GIRL's on the pooled "
+        "constants' Jacobians, the same data for every intention (girl-pooled+constants)",
+    )  # fmt: skip
+    cluster.add_argument(
+        "--rules", type=rule_weights, default={},
+        help="with --constants intention: rule terms' fixed weights shared by every intention, e.g. "
+        "stop=1,overspeed_linear=2; GIRL then recovers the other terms' (docs/multi_intent.md)",
     )  # fmt: skip
     cluster.add_argument(
         "--criterion", choices=CRITERIA, default="BIC", help="with --constants intention: K's criterion"
