@@ -106,7 +106,8 @@ def rule_grid(q: int, rules: dict[int, float], points: int = GRID_POINTS) -> np.
     columns at their fixed weights w_r (`rules`, {column: weight > 0}), the style columns ρ u with u
     on the style simplex (`simplex_grid`) and ρ ∈ {0} ∪ `RULE_SCALES` (log-spaced). L_i does not
     change with the scale of ω, so the rules' weights set it and the style weights are free ≥ 0
-    (the multi-intent form of `irl.girl.recover_split`: docs/reward.md#the-split-between-rules-and-style)."""
+    (the multi-intent form of `irl.girl.recover_split`,
+    docs/reward.md#the-split-between-rules-and-style)."""
     style = [c for c in range(q) if c not in rules]
     scales_count = points if len(style) == 1 else int(np.sqrt(points))
     directions = simplex_grid(len(style), points // scales_count) if len(style) > 1 else np.ones((1, 1))

@@ -254,3 +254,68 @@ def test_constant_columns_match_the_whole_recomputation(two_styles):
 def test_refuses_a_likelihood_without_intention_constants(two_styles, tmp_path):
     line = refused(tmp_path, two_styles, "--likelihood", "constants")
     assert "needs constants intention" in line
+
+
+def test_pooled_girl_term_scores_the_same_jacobians_under_every_intention(two_styles):
+    """`girl-pooled+constants`: Σ-GIRL's part of log p_ik is −½ L_i(ω⁰_k; c₀), one table (the pooled
+    constants' c₀) whatever each intention's constants, ω⁰_k its responsibility-weighted argmin; the
+    rest is the constants' Gaussian. Under `girl+constants` the GIRL part changes with c_k."""
+    from irl.intent_fit import ClusterSettings, gradients
+    from irl.multi_intent_constants import (
+        IntentUnit,
+        driver_constants,
+        intention_constants,
+        log_densities,
+        pooled_gradients,
+    )
+
+    features = tuple(RULE_TERMS.split(","))
+    settings = ClusterSettings(features, "demos", None, constants="intention")
+    units, constants, _ = gradients(two_styles, settings, 0)
+    intent_units = [IntentUnit(u, c) for u, c in zip(units, constants, strict=True)]
+    cache, own = pooled_gradients(intent_units, features), driver_constants(intent_units)
+    z = np.eye(2)[np.arange(len(units)) * 2 // len(units)]  # the first half, then the second
+    configs = [intention_constants(intent_units, z[:, k]) for k in range(2)]
+    assert configs[0] != configs[1]
+    index = np.array([np.argmin(z[:, k] @ cache.of(c)[2]) for k, c in enumerate(configs)])
+    pooled = cache.of(intention_constants(intent_units, np.ones(len(units))))[2]
+    gauss = log_densities(cache, configs, index, own, z, "constants")
+    girl = log_densities(cache, configs, index, own, z, "girl-pooled+constants") - gauss
+    np.testing.assert_allclose(girl, -0.5 * pooled[:, np.argmin(z.T @ pooled, axis=1)])
+    own_constants = log_densities(cache, configs, index, own, z, "girl+constants") - gauss
+    assert not np.allclose(own_constants, girl)
+
+
+def test_rules_fixed_in_every_intention(two_styles, tmp_path):
+    """`--rules stop=1,overspeed_linear=2`: every intention's ω keeps overspeed_linear at twice the stop
+    weight, GIRL's comfort weight free; the two styles separated and the aggressive intention's stop
+    share above the conservative's (it penalises its braking less)."""
+    out = tmp_path / "intentions.json"
+    done = apprentice_here(
+        "irl", "cluster", "--demos", two_styles, "--out", out, "--rollouts", "30", "--features",
+        RULE_TERMS, "--constants", "intention", "--likelihood", "girl-pooled+constants", "--rules",
+        "stop=1,overspeed_linear=2", "--k", "2", "--bootstrap", "5", "--workers", "0",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    intentions = json.loads(out.read_text())
+    found, truth = memberships(intentions, two_styles)
+    assert adjusted_rand_index(found, truth) == 1.0
+    assert intentions["settings"]["rules"] == {"stop": 1.0, "overspeed_linear": 2.0}
+    for intention in intentions["intentions"]:
+        weights = intention["weights"]
+        assert weights["overspeed_linear"] == pytest.approx(2.0 * weights["stop"])
+        assert weights["comfort_over_b_c"] > 0.0
+    by_style = {t: intentions["intentions"][f] for f, t in zip(found, truth, strict=True)}
+    assert by_style["aggressive"]["weights"]["stop"] > by_style["conservative"]["weights"]["stop"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (("--rules", "stop=1"), "rules in the clustering need constants intention"),
+        (("--constants", "intention", "--rules", "speed=1"), "rule 'speed' is not a term"),
+        (("--constants", "intention", "--rules", "stop=-1"), "must be a positive number"),
+    ],
+)
+def test_refuses_bad_rules(two_styles, tmp_path, extra, expected):
+    assert expected in refused(tmp_path, two_styles, "--features", RULE_TERMS, *extra)

@@ -13,6 +13,7 @@ from irl.multi_intent import (
     bootstrap_weights,
     driver_gradient,
     em,
+    rule_grid,
     select,
     simplex_grid,
     statistic,
@@ -103,6 +104,23 @@ def test_simplex_grid_is_on_the_simplex():
     np.testing.assert_allclose(grid.sum(axis=1), 1.0)
     assert grid.min() >= 0.0
     assert {tuple(row) for row in np.eye(3)} <= {tuple(row) for row in grid}
+
+
+def test_rule_grid_holds_the_rules_and_recovers_a_known_style_weight():
+    """`rule_grid`: every row on the simplex with the rule columns in their fixed ratio (1 : 2) and the
+    style column free from 0; drivers whose Jacobian's null vector is (1, 3, 2) give back the style
+    weight 3 (to the grid's log step) at the argmin of Σ_i L_i, with 2 style columns as well."""
+    grid = rule_grid(3, {0: 1.0, 2: 2.0}, points=2000)
+    np.testing.assert_allclose(grid.sum(axis=1), 1.0)
+    np.testing.assert_allclose(grid[:, 2], 2.0 * grid[:, 0])
+    assert grid[:, 1].min() == 0.0 and grid.min() >= 0.0
+    rng = np.random.default_rng(3)
+    drivers = [driver_gradient(synthetic_terms(np.array([1.0, 3.0, 2.0]), rng, 30)) for _ in range(5)]
+    best = grid[np.argmin(statistic(drivers, grid).sum(axis=0))]
+    assert best[1] / best[0] == pytest.approx(3.0, rel=0.02)
+    two = rule_grid(3, {0: 1.0}, points=3000)
+    best = two[np.argmin(statistic(drivers, two).sum(axis=0))]
+    np.testing.assert_allclose(best[1:] / best[0], [3.0, 2.0], rtol=0.1)
 
 
 def test_refusals():
