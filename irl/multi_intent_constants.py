@@ -59,8 +59,8 @@ from irl.multi_intent import (
     DriverGradient,
     dispersion,
     driver_gradient,
-    scaled,
     rule_grid,
+    scaled,
     simplex_grid,
     statistic,
 )
