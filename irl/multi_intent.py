@@ -51,6 +51,9 @@ RULE_SCALES = (1e-2, 1e4)
 """The range of ρ, the style weights' scale against the rules' fixed weights (`rule_grid`): the
 intentions' measured comfort weight runs 5–68 times the stop term's (bench/multi_intent_rules.md)."""
 
+MEMBER_FLOOR = 1e-9
+"""Responsibility below which a driver is left out of a bootstrap objective (`bootstrap_weights`)."""
+
 _VARIANCE_FLOOR = 1e-12
 """Relative floor on a row's variance ωᵀ C ω (a parameter whose score is always 0 has none)."""
 
@@ -283,13 +286,19 @@ def bootstrap_weights(
     per intention and resample).
 
     terms: each driver's per-episode terms (N_i, d, q), in the order of the fit's drivers.
+
+    Every driver's episodes are drawn (the same random stream whatever the fit), but L_i is computed
+    only for the drivers whose largest responsibility exceeds `MEMBER_FLOOR` (the others' share of
+    every objective is below it): one intention's intervals cost its members, not all n drivers.
     """
     rng = np.random.default_rng(seed)
     grid = simplex_grid(terms[0].shape[2]) if grid is None else grid
+    kept = fit.responsibilities.max(axis=1) > MEMBER_FLOOR  # (n,)
     samples = np.empty((resamples, *fit.weights.shape))
     for r in range(resamples):
-        drawn = [driver_gradient(t[rng.integers(0, len(t), size=len(t))]) for t in terms]
+        draws = [rng.integers(0, len(t), size=len(t)) for t in terms]
+        drawn = [driver_gradient(t[i]) for t, i, keep in zip(terms, draws, kept, strict=True) if keep]
         drivers = scaled(drawn, fit.dispersion)
-        objective = fit.responsibilities.T @ statistic(drivers, grid)  # (K, M)
+        objective = fit.responsibilities[kept].T @ statistic(drivers, grid)  # (K, M)
         samples[r] = grid[np.argmin(objective, axis=1)]
     return np.percentile(samples, [5.0, 95.0], axis=0).transpose(1, 2, 0)

@@ -4,12 +4,15 @@ and of irl.girl.episode_terms and irl.cluster_agreement."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from irl.cluster_agreement import adjusted_rand_index
 from irl.girl import episode_terms, jacobian
 from irl.multi_intent import (
+    MEMBER_FLOOR,
     bootstrap_weights,
     driver_gradient,
     em,
@@ -59,6 +62,20 @@ def test_two_intent_lqr_recovers_each_intention_within_0_05():
     step = 1.0 / (len(simplex_grid(2)) - 1)  # the bootstrap's ω lie on the grid
     assert np.all(intervals[..., 0] <= fit.weights + step)
     assert np.all(fit.weights <= intervals[..., 1] + step)
+
+
+def test_bootstrap_leaves_out_drivers_outside_the_intention():
+    """One intention's intervals (`bootstrap_weights` on its column) read only its members' terms: a
+    driver of responsibility 0 (below `MEMBER_FLOOR`) may have NaN terms and change nothing."""
+    terms, truth = lqr_agents(6, 30)
+    fit, _ = select([driver_gradient(t) for t in terms], k_max=2, k=2)
+    members = truth == 0
+    one = replace(fit, weights=fit.weights[:1], priors=fit.priors[:1],
+                  responsibilities=members[:, None].astype(float))  # fmt: skip
+    spoiled = [t if m else np.full_like(t, np.nan) for t, m in zip(terms, members, strict=True)]
+    kept = bootstrap_weights(spoiled, one, 10)
+    assert np.all(np.isfinite(kept)) and MEMBER_FLOOR > 0.0
+    np.testing.assert_array_equal(kept, bootstrap_weights(terms, one, 10))
 
 
 def test_one_intent_lqr_keeps_one_intention():
