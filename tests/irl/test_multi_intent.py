@@ -4,15 +4,19 @@ and of irl.girl.episode_terms and irl.cluster_agreement."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from irl.cluster_agreement import adjusted_rand_index
 from irl.girl import episode_terms, jacobian
 from irl.multi_intent import (
+    MEMBER_FLOOR,
     bootstrap_weights,
     driver_gradient,
     em,
+    rule_grid,
     select,
     simplex_grid,
     statistic,
@@ -60,6 +64,20 @@ def test_two_intent_lqr_recovers_each_intention_within_0_05():
     assert np.all(fit.weights <= intervals[..., 1] + step)
 
 
+def test_bootstrap_leaves_out_drivers_outside_the_intention():
+    """One intention's intervals (`bootstrap_weights` on its column) read only its members' terms: a
+    driver of responsibility 0 (below `MEMBER_FLOOR`) may have NaN terms and change nothing."""
+    terms, truth = lqr_agents(6, 30)
+    fit, _ = select([driver_gradient(t) for t in terms], k_max=2, k=2)
+    members = truth == 0
+    one = replace(fit, weights=fit.weights[:1], priors=fit.priors[:1],
+                  responsibilities=members[:, None].astype(float))  # fmt: skip
+    spoiled = [t if m else np.full_like(t, np.nan) for t, m in zip(terms, members, strict=True)]
+    kept = bootstrap_weights(spoiled, one, 10)
+    assert np.all(np.isfinite(kept)) and MEMBER_FLOOR > 0.0
+    np.testing.assert_array_equal(kept, bootstrap_weights(terms, one, 10))
+
+
 def test_one_intent_lqr_keeps_one_intention():
     terms = [
         episode_terms(*simulate_lqr(LQR_INTENTIONS[0], 30, seed=200 + a)[:2], GAMMA) for a in range(8)
@@ -103,6 +121,23 @@ def test_simplex_grid_is_on_the_simplex():
     np.testing.assert_allclose(grid.sum(axis=1), 1.0)
     assert grid.min() >= 0.0
     assert {tuple(row) for row in np.eye(3)} <= {tuple(row) for row in grid}
+
+
+def test_rule_grid_holds_the_rules_and_recovers_a_known_style_weight():
+    """`rule_grid`: every row on the simplex with the rule columns in their fixed ratio (1 : 2) and the
+    style column free from 0; drivers whose Jacobian's null vector is (1, 3, 2) give back the style
+    weight 3 (to the grid's log step) at the argmin of Σ_i L_i, with 2 style columns as well."""
+    grid = rule_grid(3, {0: 1.0, 2: 2.0}, points=2000)
+    np.testing.assert_allclose(grid.sum(axis=1), 1.0)
+    np.testing.assert_allclose(grid[:, 2], 2.0 * grid[:, 0])
+    assert grid[:, 1].min() == 0.0 and grid.min() >= 0.0
+    rng = np.random.default_rng(3)
+    drivers = [driver_gradient(synthetic_terms(np.array([1.0, 3.0, 2.0]), rng, 30)) for _ in range(5)]
+    best = grid[np.argmin(statistic(drivers, grid).sum(axis=0))]
+    assert best[1] / best[0] == pytest.approx(3.0, rel=0.02)
+    two = rule_grid(3, {0: 1.0}, points=3000)
+    best = two[np.argmin(statistic(drivers, two).sum(axis=0))]
+    np.testing.assert_allclose(best[1:] / best[0], [3.0, 2.0], rtol=0.1)
 
 
 def test_refusals():
