@@ -149,6 +149,7 @@ def run_seed(seed: int, settings, cases: list, work: Path, pool, grid) -> list[d
 
 def write_report(rows: list[dict], command: str, cases: list, roads: int) -> None:
     from apprentice.report.blocks import markdown_table
+    from sumo_net.metrics import STYLE_METRICS
 
     table = pd.DataFrame(rows)
     table.to_csv(HERE / "reward_test_roads.csv", index=False)
@@ -170,7 +171,12 @@ def write_report(rows: list[dict], command: str, cases: list, roads: int) -> Non
         markdown_table(table, digits=3),
         "",
         f"Closest to its own style: {int(table['closest_holds'].sum())}/{len(table)}; every gap ≤ ⅓ "
-        f"of the neighbour distance: {int(table['gaps_hold'].sum())}/{len(table)}.",
+        f"of the neighbour distance: {int(table['gaps_hold'].sum())}/{len(table)}; per metric: "
+        + ", ".join(
+            f"{name} {int((table[f'gap_share_{name}'] <= SHARE).sum())}/{len(table)}"
+            for name in STYLE_METRICS
+        )
+        + ".",
         "",
     ]
     (HERE / "reward_test_roads.md").write_text("\n".join(lines))

@@ -53,6 +53,11 @@ The terms:
   near b_c whatever the ratio GIRL recovers, where `comfort`'s b* = g √(ω_stop / (2 ω_c)) is the ratio.
 - `comfort_over_b_c_linear`: −(a₊/g)² − (−a − b_c)₊/g, the braking part a linear hinge: the optimum
   brakes exactly at b_c once ω b_c / g ≥ ω_stop / 2 (an exact penalty, docs/reward.md#the-braking-basis).
+- `braking_over_b_c`: −(−a − b_c)₊/g, that braking half alone (a style term beside `throttle`).
+- `stop_linear`: exp(−½ ((v − v*)/σ_v)² − |d_stop − d*|/σ_d) − 1, ϕ1 with a Laplace kink in d_stop. At
+  rest ϕ1's Gaussian bottom is flat, so the stop term's own −1 per step (a time cost) makes the optimum
+  come to rest σ_d² (1 − γ)/(v Δt) before d* (0.33 m from 15 m/s); the kink's slope 1/σ_d per step is
+  an exact penalty on where the car rests (docs/reward.md#where-the-optimum-comes-to-rest).
 
 Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
 (the env's state has only the last applied a), so it could not be a function of s.
@@ -164,7 +169,20 @@ def comfort_over_b_c(s: State, c: RewardConfig) -> Value:
 
 def comfort_over_b_c_linear(s: State, c: RewardConfig) -> Value:
     """−(max(0, a)/g)² − (−a − b_c)₊/g: the throttle squared, braking beyond b_c a linear hinge."""
-    return throttle(s, c) + braking_over(c.comfortable_decel)(s, c)
+    return throttle(s, c) + braking_over_b_c(s, c)
+
+
+def braking_over_b_c(s: State, c: RewardConfig) -> Value:
+    """−(−a − b_c)₊/g: braking beyond the demonstrator's comfortable deceleration b_c, a linear hinge
+    (`comfort_over_b_c_linear`'s braking half, a style term of its own beside `throttle`)."""
+    return braking_over(c.comfortable_decel)(s, c)
+
+
+def stop_linear(s: State, c: RewardConfig) -> Value:
+    """exp(−½ ((v − v*)/σ_v)² − |d_stop − d*|/σ_d) − 1, in [−1, 0]: ϕ1 with its distance part a
+    Laplace kink, an exact penalty on where the car comes to rest."""
+    z_v = (s.v - c.v_star) / c.sigma_v
+    return _ops(s.v, s.d_stop).exp(-0.5 * z_v * z_v - abs(s.d_stop - c.d_star) / c.sigma_d) - 1.0
 
 
 def _share_over(v: Value, bound: Value, v_lim: Value) -> Value:
@@ -270,6 +288,8 @@ TERMS: dict[str, Term] = {
         Term("hard_braking", "1", hard_braking, ("a",)),
         Term("comfort_over_b_c", "1", comfort_over_b_c, ("a",)),
         Term("comfort_over_b_c_linear", "1", comfort_over_b_c_linear, ("a",)),
+        Term("braking_over_b_c", "1", braking_over_b_c, ("a",)),
+        Term("stop_linear", "1", stop_linear, ("v", "d_stop"), ran_stop=-1.0),
         *(Term(basis_name(b_k), "1", braking_over(b_k), ("a",)) for b_k in BRAKING_BASIS_MS2),
     )
 }

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from irl.reward_features import (
 from irl.reward_fit import GirlSettings
 from irl.reward_terms import FEATURE_SETS, TERMS, State, check_feature_set
 from sumo_net import STATE_FIELDS, StopSignEnv, Trajectory
+from sumo_net.env_inputs import STEP_LENGTH
 from sumo_net.errors import InputError
 from sumo_net.ranges import KMH
 from tests.irl.lqr import GAMMA as LQR_GAMMA
@@ -162,6 +164,46 @@ def test_comfort_over_b_c_by_hand():
         assert b[np.argmin(cost)] == pytest.approx(expected[name], abs=0.01), name
 
 
+def test_stop_linear_by_hand():
+    """`stop_linear` is ϕ1 with the distance part a Laplace kink: 0 at μ, −1 far off and after a sign
+    run, exp(−|d − d*|/σ_d) − 1 at rest."""
+    c = DEFAULT_REWARD_CONFIG
+    value = TERMS["stop_linear"].value
+    assert value(State(v=0.0, d_stop=c.d_star), c) == 0.0
+    assert value(State(v=0.0, d_stop=c.d_star + 3.0), c) == pytest.approx(np.exp(-0.3) - 1.0)
+    v, d = np.array([1.0, 0.0, 30.0]), np.array([c.d_star - 1.0, c.d_star + 5.0, 400.0])
+    np.testing.assert_allclose(
+        value(State(v=v, d_stop=d), c),
+        np.exp(-0.5 * (v / c.sigma_v) ** 2 - abs(d - c.d_star) / c.sigma_d) - 1.0,
+    )
+    assert value(State(v=30.0, d_stop=400.0), c) == pytest.approx(-1.0)
+    assert TERMS["stop_linear"].ran_stop == TERMS["stop"].ran_stop == -1.0
+
+
+@pytest.mark.parametrize("name, offset_m", [("stop", 100.0 * 0.005 / 1.5), ("stop_linear", 0.0)])
+def test_where_the_stop_terms_rest_under_the_time_cost(name, offset_m):
+    """Coming to rest δ before d* saves δ/(v Δt) steps of the −1 time cost at cruise v and pays
+    ϕ(v = 0, d* + δ)/(1 − γ) for ever after: the Gaussian's flat bottom rests σ_d² (1 − γ)/(v Δt)
+    short (0.33 m at 15 m/s), the Laplace kink exactly at d*."""
+    c, gamma, v = DEFAULT_REWARD_CONFIG, 0.995, 15.0
+    delta = np.linspace(-1.0, 1.0, 2001)
+    rest = TERMS[name].value(State(v=np.zeros_like(delta), d_stop=c.d_star + delta), c)
+    cost = -rest / (1.0 - gamma) - delta / (v * STEP_LENGTH)
+    assert delta[np.argmin(cost)] == pytest.approx(offset_m, abs=0.002)
+
+
+def test_braking_over_b_c_is_the_linear_comfort_braking_half():
+    c = replace(DEFAULT_REWARD_CONFIG, comfortable_decel=1.8)
+    a = np.array([1.0, 0.0, -1.8, -2.8, -6.0])
+    np.testing.assert_allclose(
+        TERMS["braking_over_b_c"].value(State(a=a), c), -np.maximum(0.0, -a - 1.8) / c.g
+    )
+    np.testing.assert_allclose(
+        TERMS["comfort_over_b_c_linear"].value(State(a=a), c),
+        TERMS["throttle"].value(State(a=a), c) + TERMS["braking_over_b_c"].value(State(a=a), c),
+    )
+
+
 def test_the_named_sets_keep_their_terms():
     assert FEATURE_SETS == {
         "paper": ("stop", "paper_speed", "paper_comfort"),
@@ -199,18 +241,20 @@ def test_a_term_that_reads_the_next_limit_needs_it():
 
 
 def test_the_tail_holds_for_every_term():
-    """stopped: γ ϕ(s_T) + γ²/(1 − γ) ϕ(s_T at rest); ran_stop: ϕ_abs −1 for stop, 0 for the others."""
+    """stopped: γ ϕ(s_T) + γ²/(1 − γ) ϕ(s_T at rest); ran_stop: ϕ_abs −1 for the stop terms, 0 for
+    the others."""
     final = dict(zip(STATE_FIELDS, random_states(1, seed=7)[0], strict=True))
     final.update(v=0.05, a=-2.0, d_stop=20.0, v_lim_next=30 * KMH, d_lim_next=50.0)
     terminal = reward_features(ALL, {k: [x] for k, x in final.items()})[0]
     at_rest = reward_features(ALL, {k: [x] for k, x in {**final, "v": 0.0, "a": 0.0}.items()})[0]
-    assert at_rest[ALL.index("stop")] < 0.0
-    assert np.all(np.delete(at_rest, ALL.index("stop")) == 0.0)  # at rest only the stop term is ≠ 0
+    stops = [ALL.index(name) for name in ("stop", "stop_linear")]
+    assert np.all(at_rest[stops] < 0.0)
+    assert np.all(np.delete(at_rest, stops) == 0.0)  # at rest only the stop terms are ≠ 0
     scale = GAMMA**2 / (1 - GAMMA)
     np.testing.assert_allclose(
         tail_features(ALL, "stopped", final, GAMMA), GAMMA * terminal + scale * at_rest
     )
-    ran = np.array([-1.0 if name == "stop" else 0.0 for name in ALL])
+    ran = np.array([-1.0 if name in ("stop", "stop_linear") else 0.0 for name in ALL])
     np.testing.assert_allclose(
         tail_features(ALL, "ran_stop", final, GAMMA), GAMMA * terminal + scale * ran
     )
