@@ -169,11 +169,16 @@ def training_data(work: Path, workers: int) -> tuple:
 
 def unseen_cases(n_roads: int, workers: int) -> list:
     """The cases: each of `n_roads` unseen roads from every start of `START_KMH` within the cap."""
+    return fair_cases({**UNSEEN_FAMILY, "n": n_roads}, workers)
+
+
+def fair_cases(family: dict, workers: int) -> list:
+    """Each road of `family` (a `[scenario]` table) from every start of `START_KMH` within the cap."""
     from apprentice.config import scenario_folders
     from sumo_net.rollout import Case
     from sumo_net.scenario import Scenario
 
-    roads = scenario_folders({**UNSEEN_FAMILY, "n": n_roads}, workers=workers)
+    roads = scenario_folders(family, workers=workers)
     cases = []
     for road in roads:
         first_limit = Scenario.load(road).limits[0].speed

@@ -1,0 +1,101 @@
+"""The split's fixed rule weight, chosen by a stated rule on the training roads: the smallest w of
+`--weights` at which the optimum of one style's reward holds k·v_lim and the stop.
+
+The split between rules and style (docs/reward.md#the-split-between-rules-and-style) fixes the rule
+terms' weights: `stop_linear` at 1, `overspeed_linear` and `anticipation_linear` both at w; GIRL's NNLS
+recovers the style term's weight beside them. For each w: the style's GIRL reward from its 150 SUMO
+demonstrations on the 12 training roads of configs/family.toml (its constants measured from them,
+`irl.demo_constants`; as `bench/reward_test_roads.py`), its exact optimum (`agent.planner.plan`) driven
+on the same 12 roads from the fair starts of 30–90 km/h. The rule: every case stopped (no sign run, no
+timeout) and the median cruise/limit at most k (to 3 decimals: the hinge binds); not tuned on the test
+roads, and one w for every style.
+
+    python bench/rule_weights.py [--style normal] [--seed 0] [--weights 1 2 5 10] [--workers 1]
+
+Writes bench/rule_weights.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.expert_family import TRAIN_FAMILY  # noqa: E402
+from bench.reward_terms import fair_cases, optimum_drives  # noqa: E402
+from bench.reward_test_roads import per_case, style_reward  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+FEATURES = ("stop_linear", "comfort_over_b_c_linear", "overspeed_linear", "anticipation_linear")
+"""The style bench's split set: the rule terms and the one style term."""
+
+
+def weight_row(w: float, args, cases: list, pool) -> dict:
+    """GIRL's split reward at rule weight `w` and its optimum's medians on the training cases."""
+    from irl.reward_fit import GirlSettings
+
+    rules = {"stop_linear": 1.0, "overspeed_linear": w, "anticipation_linear": w}
+    settings = GirlSettings(FEATURES, "demos", rules=rules, constants="demos")
+    reward, residual = style_reward(args.style, args.seed, settings, args.work, pool)
+    trajectories = optimum_drives(reward, cases, pool)
+    medians = per_case(trajectories).median()
+    k = reward.config.cruise_share
+    stopped = sum(t.outcome == "stopped" for t in trajectories)
+    return {
+        "w": w,
+        "weights": " · ".join(f"{t} {x:.3f}" for t, x in zip(reward.terms, reward.weights, strict=True)),
+        "residual": residual,
+        "k": k,
+        "d_star_m": reward.config.d_star,
+        **{f"optimum_{name}": value for name, value in medians.items()},
+        "stopped": f"{stopped}/{len(trajectories)}",
+        "holds": bool(stopped == len(trajectories) and round(medians["cruise_ratio"], 3) <= round(k, 3)),
+    }
+
+
+def main() -> None:
+    from apprentice.report.blocks import markdown_table
+    from sumo_net.rollout import RolloutPool
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--style", default="normal")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--weights", type=float, nargs="+", default=[1.0, 2.0, 5.0, 10.0])
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
+    args = parser.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    cases = fair_cases(TRAIN_FAMILY, args.workers)
+    with RolloutPool(args.workers) as pool:
+        rows = [weight_row(w, args, cases, pool) for w in args.weights]
+    chosen = next((row["w"] for row in rows if row["holds"]), None)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=ROOT).stdout.strip()  # fmt: skip
+    command = " ".join(["python bench/rule_weights.py", *sys.argv[1:]])
+    lines = [
+        "# The split's rule weight, chosen on the training roads",
+        "",
+        f"`{command}` (commit {commit}, {time.strftime('%Y-%m-%d')}, 2 cores shared with other work). "
+        f"The {args.style} style, seed {args.seed}: rules stop_linear 1, overspeed_linear and "
+        "anticipation_linear w; GIRL's NNLS on comfort_over_b_c_linear, the constants from the "
+        f"demonstrations; its optimum on the {len(cases)} fair cases of the 12 training roads. holds: "
+        "every case stopped and the median cruise/limit ≤ k.",
+        "",
+        markdown_table(pd.DataFrame(rows), digits=3),
+        "",
+        f"The smallest w that holds: {chosen}.",
+        "",
+    ]
+    (HERE / "rule_weights.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
