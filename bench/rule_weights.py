@@ -35,6 +35,8 @@ from bench.reward_test_roads import per_case, style_reward  # noqa: E402
 HERE = Path(__file__).resolve().parent
 FEATURES = ("stop_linear", "comfort_over_b_c_linear", "overspeed_linear", "anticipation_linear")
 """The style bench's split set: the rule terms and the one style term."""
+SPLIT_RULES = {"stop_linear": 1.0, "overspeed_linear": 2.0, "anticipation_linear": 2.0}
+"""The rules this bench chose (w = 2, bench/rule_weights.md), as bench/reward_test_roads.py's --rules."""
 
 
 def weight_row(w: float, args, cases: list, pool) -> dict:
