@@ -27,18 +27,18 @@ candidate, `validation_cases.csv` the cases.
 from __future__ import annotations
 
 import copy
-import csv
 import time
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
 import torch
 
 from agent.actor import Layers
-from agent.greedy import drive_greedy, float64_layers, rewarded_egos
+from agent.greedy import SEED_STREAMS, drive_greedy, episode_seed, float64_layers, rewarded_egos
 from irl.reward import Reward
-from sumo_net.files import atomic_write
+from sumo_net.files import write_csv
 from sumo_net.trajectory import fair_start_on
 
 if TYPE_CHECKING:
@@ -46,10 +46,6 @@ if TYPE_CHECKING:
 
 KEEP_RULES = ("greedy", "validation")
 """`DDPGConfig.keep`'s values: the greedy checks' best success, or the candidates' best on validation."""
-
-VALIDATION_STREAM = 3
-"""Third entry of the validation's seed sequence [seed, 0, 3]: the training's episodes use [seed,
-episode ≥ 1, 0 | 1 | 2] (`agent.greedy.episode_seed`, `episode_road`), so the stream is its own."""
 
 SIMULATION_EGOS = 512
 """Egos per validation simulation at most: the candidates are driven in groups that fit (8 candidates
@@ -107,9 +103,10 @@ class Candidates:
 def validation_cases(config: DDPGConfig, scenarios: list[Any]) -> tuple[np.ndarray, np.ndarray]:
     """The validation's cases, road-major: (road index (M,), start speed m/s (M,)). Per road,
     `validation_starts` speeds uniform in `validation_speeds` from the stream [seed, 0,
-    `VALIDATION_STREAM`], each capped by `fair_start_on` on the road (`scenarios`, the loaded roads in
-    the config's order); starts the cap makes equal are one case, as in the evaluation's batches."""
-    rng = np.random.default_rng([config.seed, 0, VALIDATION_STREAM])
+    `SEED_STREAMS["validation"]`] (training's episodes are ≥ 1), each capped by `fair_start_on` on
+    the road (`scenarios`, the loaded roads in the config's order); starts the cap makes equal are
+    one case, as in the evaluation's batches."""
+    rng = np.random.default_rng([config.seed, 0, SEED_STREAMS["validation"]])
     low, high = config.validation_speeds
     drawn = rng.uniform(low, high, (len(scenarios), config.validation_starts))
     roads, speeds = [], []
@@ -127,7 +124,7 @@ def validate(
     groups of one simulation (`SIMULATION_EGOS`); each actor's runs (`agent.greedy.drive_greedy`'s
     columns, in the cases' order) and the cases."""
     settings = config.greedy_settings()
-    seed = int(np.random.SeedSequence([config.seed, 0, VALIDATION_STREAM]).generate_state(1)[0])
+    seed = episode_seed(config.seed, 0, "validation")
     roads = len(config.scenario) if isinstance(config.scenario, tuple) else 1
     most = roads * config.validation_starts  # cases before the equal ones merge
     group = max(1, SIMULATION_EGOS // most)
@@ -168,9 +165,9 @@ def keep_by_validation(
     kept = kept_row(rows)
     for row in rows:
         row["kept"] = row is kept
-    _write(out / "validation.csv", VALIDATION_COLUMNS, rows)
+    write_csv(out / "validation.csv", pd.DataFrame(rows, columns=list(VALIDATION_COLUMNS)))
     pairs = [{"road": int(r), "speed": float(v)} for r, v in zip(*cases, strict=True)]
-    _write(out / "validation_cases.csv", ("road", "speed"), pairs)
+    write_csv(out / "validation_cases.csv", pd.DataFrame(pairs, columns=["road", "speed"]))
     actor = entries[rows.index(kept)]["actor"]
     return {**kept, "actor": actor, "seconds": time.perf_counter() - clock}
 
@@ -193,12 +190,3 @@ def _layers(actor: dict[str, torch.Tensor]) -> Layers:
     weights = [v.numpy() for k, v in actor.items() if k.endswith("weight")]
     biases = [v.numpy() for k, v in actor.items() if k.endswith("bias")]
     return list(zip(weights, biases, strict=True))
-
-
-def _write(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    def write(handle: IO[str]) -> None:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-
-    atomic_write(path, write)

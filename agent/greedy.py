@@ -52,9 +52,14 @@ def episode_road(seed: int, episode: int, stream: str, roads: int) -> int:
     return int(np.random.default_rng([seed, episode, 2]).integers(roads))
 
 
+SEED_STREAMS = {"train": 0, "greedy": 1, "validation": 3}
+"""The last entry of each kind of run's seed, [seed, episode, stream] (2 draws a training episode's
+road, `episode_road`): training, greedy checks and `agent.ddpg_keep`'s validation."""
+
+
 def episode_seed(seed: int, episode: int, stream: str) -> int:
-    """The env's reset seed for one episode's training (`train`) or greedy (`greedy`) run."""
-    sequence = np.random.SeedSequence([seed, episode, 0 if stream == "train" else 1])
+    """The env's reset seed for one episode's run of `stream` (`SEED_STREAMS`)."""
+    sequence = np.random.SeedSequence([seed, episode, SEED_STREAMS[stream]])
     return int(sequence.generate_state(1)[0])
 
 
@@ -142,10 +147,11 @@ def drive_greedy(
         returns[running] += discount * rewards[first + running]
         for j in running.tolist():
             states[j].append(info["state"][first + j].copy())
-            if terminated[first + j] or truncated[first + j]:
-                ends[j] = (str(info["outcome"][first + j]), float(info["d_final"][first + j]))
+        done = terminated[first + running] | truncated[first + running]
+        for j in running[done].tolist():
+            ends[j] = (str(info["outcome"][first + j]), float(info["d_final"][first + j]))
         discount *= gamma
-        running = np.array([j for j in running.tolist() if j not in ends], dtype=np.int64)
+        running = running[~done]
     return [
         _verdict(states[j], pedals[j], float(returns[j]), ends[j], int(road[j])) for j in range(count)
     ]

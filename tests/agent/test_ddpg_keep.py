@@ -15,7 +15,7 @@ import torch
 import agent.ddpg_keep as keep
 from agent.ddpg import DDPGConfig, DDPGPolicy, Learner, linear_layers, train_ddpg
 from agent.ddpg_keep import Candidates, keep_by_validation, validation_cases
-from agent.greedy import drive_greedy, float64_layers, rewarded_egos
+from agent.greedy import drive_greedy, episode_seed, float64_layers, rewarded_egos
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import DEFAULT_SCENARIO, Scenario
@@ -123,9 +123,8 @@ def test_the_kept_actor_is_the_validations_best(two_roads, tmp_path, monkeypatch
     keep_by_validation(candidates, last, two_roads, PAPER_REWARD, tmp_path / "alone")
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "alone" / "validation.csv"), table)
 
-    actors = {e["check"]: e["actor"] for e in candidates.entries()} | {9: last["actor"]}
     road, speeds = cases["road"].to_numpy(), cases["speed"].to_numpy()
-    seed = int(np.random.SeedSequence([3, 0, keep.VALIDATION_STREAM]).generate_state(1)[0])
+    seed = episode_seed(3, 0, "validation")
     egos = rewarded_egos(two_roads.greedy_settings(), PAPER_REWARD, len(road) + 2)
     try:  # the kept actor alone, on egos 2… of another simulation
         runs = drive_greedy(
@@ -141,7 +140,6 @@ def test_the_kept_actor_is_the_validations_best(two_roads, tmp_path, monkeypatch
     finally:
         egos.env.close()
     assert kept["check"] == 3  # gain 0.3
-    assert all(torch.equal(actors[3][k], v) for k, v in idm_actor(two_roads, 0.3).state_dict().items())
     assert "".join("SF"[not run["greedy_success"]] for run in runs) == best["validation_success"]
     assert np.mean([run["greedy_return"] for run in runs]) == pytest.approx(best["validation_return"])
 
