@@ -18,7 +18,6 @@ Writes bench/rule_weights.md.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,13 +28,21 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.expert_family import TRAIN_FAMILY  # noqa: E402
+from bench.multi_intent import head_commit  # noqa: E402
 from bench.reward_terms import fair_cases, optimum_drives  # noqa: E402
 from bench.reward_test_roads import per_case, style_reward  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FEATURES = ("stop_linear", "comfort_over_b_c_linear", "overspeed_linear", "anticipation_linear")
 """The style bench's split set: the rule terms and the one style term."""
-SPLIT_RULES = {"stop_linear": 1.0, "overspeed_linear": 2.0, "anticipation_linear": 2.0}
+
+
+def split_rules(w: float) -> dict[str, float]:
+    """The split's fixed rule weights: the stop at 1, both speed rules at `w`."""
+    return {"stop_linear": 1.0, "overspeed_linear": w, "anticipation_linear": w}
+
+
+SPLIT_RULES = split_rules(2.0)
 """The rules this bench chose (w = 2, bench/rule_weights.md), as bench/reward_test_roads.py's --rules."""
 
 
@@ -43,7 +50,7 @@ def weight_row(w: float, args, cases: list, pool) -> dict:
     """GIRL's split reward at rule weight `w` and its optimum's medians on the training cases."""
     from irl.reward_fit import GirlSettings
 
-    rules = {"stop_linear": 1.0, "overspeed_linear": w, "anticipation_linear": w}
+    rules = split_rules(w)
     settings = GirlSettings(FEATURES, "demos", rules=rules, constants="demos")
     reward, residual = style_reward(args.style, args.seed, settings, args.work, pool)
     trajectories = optimum_drives(reward, cases, pool)
@@ -78,8 +85,7 @@ def main() -> None:
     with RolloutPool(args.workers) as pool:
         rows = [weight_row(w, args, cases, pool) for w in args.weights]
     chosen = next((row["w"] for row in rows if row["holds"]), None)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=ROOT).stdout.strip()  # fmt: skip
+    commit = head_commit()
     command = " ".join(["python bench/rule_weights.py", *sys.argv[1:]])
     lines = [
         "# The split's rule weight, chosen on the training roads",

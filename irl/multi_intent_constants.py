@@ -132,6 +132,11 @@ class Gradients:
             self.free = self.grid.shape[1] - 1
 
     @functools.cached_property
+    def pooled(self) -> RewardConfig:
+        """The pooled constants: every driver's responsibility 1 (`intention_constants`)."""
+        return intention_constants(self.units, np.ones(len(self.units)))
+
+    @functools.cached_property
     def read(self) -> np.ndarray:
         """Indices into `MEASURED` of those the feature set's terms read: the intention's constants
         (one no term reads does not change its reward)."""
@@ -199,7 +204,7 @@ def pooled_gradients(
     grid = rule_grid(q, rules) if rules else simplex_grid(q)
     free = q - len(rules) if rules else q - 1
     unscaled = Gradients(units, feature_set, grid)
-    _, drivers, _ = unscaled.of(intention_constants(units, np.ones(len(units))))
+    _, drivers, _ = unscaled.of(unscaled.pooled)
     return Gradients(units, feature_set, grid, dispersion(drivers, grid), free=free)
 
 
@@ -211,7 +216,7 @@ def log_densities(
     index; `own` (n, 3) the drivers' ĉ_i, `responsibilities` (n, K) for the tied s² (and, under
     `girl-pooled+constants`, the M-step of ω⁰_k on the pooled constants' table)."""
     if likelihood == "girl-pooled+constants":
-        table = gradients.of(intention_constants(gradients.units, np.ones(len(own))))[2]  # (n, M)
+        table = gradients.of(gradients.pooled)[2]  # (n, M)
         girl = -0.5 * table[:, np.argmin(responsibilities.T @ table, axis=1)]
     else:
         girl = np.column_stack([-0.5 * gradients.of(c)[2][:, j]
@@ -276,8 +281,7 @@ def fit_k(
     gradients: Gradients, own: np.ndarray, k: int, likelihood: str, criterion: str, seed: int = 0
 ) -> IntentFit:
     """The best-ℓ EM over `starts` with K = k intentions, scored by `criterion`."""
-    pooled = intention_constants(gradients.units, np.ones(len(own)))
-    table = gradients.of(pooled)[2]
+    table = gradients.of(gradients.pooled)[2]
     best = None
     for start in starts(own, table, k, seed):
         fit = em_constants(gradients, own, start, likelihood)
