@@ -154,6 +154,9 @@ class DDPGConfig:
     start at the scenario's departure at `initial_speed`. Greedy evaluations always start there."""
     noise_decay: float = 0.999
     """Factor on the noise per step once learning has started (Algorithm 1)."""
+    noise_floor: float = 0.0
+    """The least σ the decay reaches (pedal units, ≤ σ₀; `GaussianPedalNoise.floor`); 0: Algorithm 1,
+    whose decay leaves only the random starts to explore late in training."""
     noise_side: str = "both"
     """`both` (Algorithm 1) or `throttle`, the noise never braking harder than the actor
     (`GaussianPedalNoise.side`)."""
@@ -262,6 +265,8 @@ class DDPGConfig:
         self._check_ranges()
         if not self.batch_size <= self.learning_starts <= self.memory_size:
             raise InputError("DDPG needs batch_size ≤ learning_starts ≤ memory_size")
+        if self.noise_floor > self.noise_std:
+            raise InputError(f"DDPG noise_floor must be ≤ noise_std ({self.noise_std:g})")
         if self.n_step < 1:
             raise InputError(f"DDPG n_step must be ≥ 1, got {self.n_step}")
         if self.start_margin <= 2.0:
@@ -280,6 +285,7 @@ class DDPGConfig:
             "memory_size": MEMORY_TRANSITIONS,
             "learning_starts": MEMORY_TRANSITIONS,
             "noise_std": PEDAL_NOISE,
+            "noise_floor": PEDAL_NOISE,
             "random_starts": FRACTION,
             "max_episodes": TRAINING_EPISODES,
             "success_streak": TRAINING_EPISODES,
@@ -500,7 +506,9 @@ class TrainingState:
         self.rngs = [np.random.default_rng(child) for child in children]
         self.batch_rng, self.start_rng = self.rngs[1:3]
         self.noise_rngs = [self.rngs[0], *self.rngs[3:]]
-        self.noise = GaussianPedalNoise(config.noise_std, config.noise_decay, config.noise_side)
+        self.noise = GaussianPedalNoise(
+            config.noise_std, config.noise_decay, config.noise_side, config.noise_floor
+        )
         self.log: list[dict[str, Any]] = []  # a row per episode run, `LOG_COLUMNS`
         self.best_actor: dict[str, torch.Tensor] | None = None
         """The actor's weights after the check `best_episode` picks so far."""

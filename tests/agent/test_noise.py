@@ -24,6 +24,25 @@ def test_sigma_decays_by_the_factor_per_learning_step():
     assert noise.std == pytest.approx(3.0 * 0.999**1000, rel=1e-12)
 
 
+def test_the_floor_holds_sigma_and_floor_zero_is_algorithm_1s_decay():
+    floored = GaussianPedalNoise(0.1, 0.9, floor=0.03)
+    sigmas = []
+    for _ in range(30):
+        floored.decay_step()
+        sigmas.append(floored.std)
+    assert sigmas[:11] == pytest.approx([0.1 * 0.9**k for k in range(1, 12)], rel=1e-12)  # above 0.03
+    assert sigmas[11:] == [0.03] * 19  # 0.1 · 0.9¹² = 0.028 < 0.03: held at the floor from then on
+    unfloored = GaussianPedalNoise(0.1, 0.9)  # floor 0: σ · decay bit for bit, as before the floor
+    std = 0.1
+    for _ in range(30):
+        unfloored.decay_step()
+        std *= 0.9
+        assert unfloored.std == std
+    for bad in (-0.01, 0.2):
+        with pytest.raises(InputError, match="noise floor"):
+            GaussianPedalNoise(0.1, floor=bad)
+
+
 def test_draws_are_sigma_times_one_standard_normal_each():
     noise = GaussianPedalNoise(0.1)
     rng = np.random.default_rng(0)
@@ -48,12 +67,13 @@ def test_pedal_is_clipped_and_throttle_side_never_brakes_harder_than_the_actor()
 
 
 def test_state_round_trip_continues_the_schedule():
-    noise = GaussianPedalNoise(0.1)
-    for _ in range(7):
+    noise = GaussianPedalNoise(0.1, 0.5, floor=0.01)
+    for _ in range(3):
         noise.decay_step()
-    restored = GaussianPedalNoise(0.1)
+    restored = GaussianPedalNoise(0.1, 0.5)
     restored.load_state_dict(noise.state_dict())
     assert restored == noise
-    noise.decay_step()
-    restored.decay_step()
-    assert restored.std == noise.std
+    for _ in range(3):  # 0.1 · 0.5⁴ < 0.01: the restored floor holds σ
+        noise.decay_step()
+        restored.decay_step()
+    assert restored.std == noise.std == 0.01

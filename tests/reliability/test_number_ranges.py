@@ -95,6 +95,8 @@ CONFIGS = {  # a config's text, the key its error must name
     "negative DDPG target noise": ("[ddpg]\ntarget_noise = -0.2", "target_noise"),
     "DDPG target noise clip 0": ("[ddpg]\ntarget_noise_clip = 0.0", "target_noise_clip"),
     "DDPG twin critics 1": ("[ddpg]\ntwin_critics = 1", "twin_critics"),
+    "negative DDPG noise floor": ("[ddpg]\nnoise_floor = -0.01", "noise_floor"),
+    "DDPG noise floor above σ₀": ("[ddpg]\nnoise_floor = 0.2", "noise_floor"),
     "a 300-character run name": (f'[run]\nname = "{LONG_NAME}"', "name"),
     "a million family roads": ('[scenario]\nfamily = "f.toml"\nn = 1000000', "n (the number of roads"),
     "a 1000 km/h summary start": ("[summary]\nspeeds_kmh = [1000.0]", "speeds_kmh"),
