@@ -107,6 +107,8 @@ CONFIGS = {  # a config's text, the key its error must name
         '[ddpg]\nkeep = "validation"\ngreedy_roads = "every"',
         "keep",
     ),
+    "negative DDPG noise floor": ("[ddpg]\nnoise_floor = -0.01", "noise_floor"),
+    "DDPG noise floor above σ₀": ("[ddpg]\nnoise_floor = 0.2", "noise_floor"),
     "a 300-character run name": (f'[run]\nname = "{LONG_NAME}"', "name"),
     "a million family roads": ('[scenario]\nfamily = "f.toml"\nn = 1000000', "n (the number of roads"),
     "a 1000 km/h summary start": ("[summary]\nspeeds_kmh = [1000.0]", "speeds_kmh"),
