@@ -207,6 +207,20 @@ def cached_gradients(path: Path, settings, workers: int) -> tuple:
     return found
 
 
+def labelled_units(seed: int, features, workers: int) -> tuple[list, list[str]]:
+    """Seed's mixed set (10 drivers × 10 episodes a style) as `IntentUnit`s with their constants, and
+    each driver's true style (read for scoring only)."""
+    from irl.intent_fit import ClusterSettings
+    from irl.multi_intent_constants import IntentUnit
+
+    path = mixed_set(seed, 10, 10, WORK, workers)
+    settings = ClusterSettings(features, "rollouts", 100, seed=seed, constants="intention")
+    terms, constants, _ = cached_gradients(path, settings, workers)
+    truth = truth_of(path)
+    units = [IntentUnit(u, c) for u, c in zip(terms, constants, strict=True)]
+    return units, [truth[u.driver] for u in terms]
+
+
 def head_commit() -> str:
     """The checkout's commit (short)."""
     return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,

@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.multi_intent import STYLES, WORK, cached_gradients, head_commit, mixed_set, truth_of  # noqa: E402
+from bench.multi_intent import STYLES, head_commit, labelled_units  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FEATURES = ("stop", "comfort_over_b_c", "overspeed_linear")
@@ -100,8 +100,6 @@ def stop_order(majority: list, stop: np.ndarray) -> bool:
 
 
 def main() -> None:
-    from irl.intent_fit import ClusterSettings
-    from irl.multi_intent_constants import IntentUnit
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -109,12 +107,8 @@ def main() -> None:
     args = parser.parse_args()
     rows = []
     for seed in args.seeds:
-        path = mixed_set(seed, 10, 10, WORK, args.workers)
-        settings = ClusterSettings(FEATURES, "rollouts", 100, seed=seed, constants="intention")
-        terms, constants, _ = cached_gradients(path, settings, args.workers)
-        units = [IntentUnit(u, c) for u, c in zip(terms, constants, strict=True)]
-        truth = truth_of(path)
-        styles = np.array([truth[u.driver] for u in terms])
+        units, truth = labelled_units(seed, FEATURES, args.workers)
+        styles = np.array(truth)
         alone = None
         for likelihood, rules in VARIANTS:
             row = variant_row(units, styles, likelihood, rules, seed)

@@ -33,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.multi_intent import STYLES, WORK, cached_gradients, head_commit, mixed_set, truth_of  # noqa: E402
+from bench.multi_intent import STYLES, head_commit, labelled_units  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
@@ -81,8 +81,7 @@ def _with_log_det(gradients, config) -> np.ndarray:
 
 
 def main() -> None:
-    from irl.intent_fit import ClusterSettings
-    from irl.multi_intent_constants import IntentUnit, pooled_gradients
+    from irl.multi_intent_constants import pooled_gradients
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -92,12 +91,8 @@ def main() -> None:
     features = tuple(args.features.split(","))
     rows = []
     for seed in args.seeds:
-        path = mixed_set(seed, 10, 10, WORK, args.workers)
-        settings = ClusterSettings(features, "rollouts", 100, seed=seed, constants="intention")
-        terms, constants, _ = cached_gradients(path, settings, args.workers)
-        units = [IntentUnit(u, c) for u, c in zip(terms, constants, strict=True)]
-        truth = truth_of(path)
-        styles = np.array([STYLES.index(truth[u.driver]) for u in terms])
+        units, truth = labelled_units(seed, features, args.workers)
+        styles = np.array([STYLES.index(style) for style in truth])
         rows.append({"seed": seed, **shares(pooled_gradients(units, features), units, styles)})
         print(rows[-1], flush=True)
     write(rows, "python bench/multi_intent_oracle.py " + " ".join(sys.argv[1:]))
