@@ -55,6 +55,8 @@ STYLES = ("aggressive", "normal", "conservative")
 """In the order of the labelled styles' stop weight, largest first."""
 SPEEDS_KMH = (30.0, 40.0, 50.0, 60.0, 70.0)
 WORK = ROOT / "runs" / "bench_multi_intent"
+DRIVERS, EPISODES, ROLLOUTS = 10, 10, 100
+"""The issue's set: drivers per style, episodes per driver, rollouts per driver's expert."""
 
 
 def mixed_set(seed: int, drivers: int, episodes: int, work: Path, workers: int) -> Path:
@@ -197,24 +199,25 @@ def cached_gradients(path: Path, settings, workers: int) -> tuple:
     from dataclasses import replace
 
     from irl.intent_fit import gradients
+    from sumo_net.files import atomic_write
 
     spec = settings.features if isinstance(settings.features, str) else "+".join(settings.features)
     cache = WORK / f"units_{path.stem}_{spec}_{settings.source}_{settings.rollouts}.pkl"
     if cache.is_file():
         return pickle.loads(cache.read_bytes())
-    found = gradients(path, replace(settings, constants="intention", likelihood="girl"), workers)
-    cache.write_bytes(pickle.dumps(found))
+    found = gradients(path, replace(settings, constants="intention"), workers)
+    atomic_write(cache, lambda f: pickle.dump(found, f), binary=True)
     return found
 
 
 def labelled_units(seed: int, features, workers: int) -> tuple[list, list[str]]:
-    """Seed's mixed set (10 drivers × 10 episodes a style) as `IntentUnit`s with their constants, and
-    each driver's true style (read for scoring only)."""
+    """Seed's mixed set (`DRIVERS` drivers × `EPISODES` episodes a style) as `IntentUnit`s with their
+    constants, and each driver's true style (read for scoring only)."""
     from irl.intent_fit import ClusterSettings
     from irl.multi_intent_constants import IntentUnit
 
-    path = mixed_set(seed, 10, 10, WORK, workers)
-    settings = ClusterSettings(features, "rollouts", 100, seed=seed, constants="intention")
+    path = mixed_set(seed, DRIVERS, EPISODES, WORK, workers)
+    settings = ClusterSettings(features, "rollouts", ROLLOUTS, seed=seed, constants="intention")
     terms, constants, _ = cached_gradients(path, settings, workers)
     truth = truth_of(path)
     units = [IntentUnit(u, c) for u, c in zip(terms, constants, strict=True)]
@@ -261,21 +264,17 @@ def write_report(results: list[dict], command: str, commit: str, name: str = "mu
 
 
 def main() -> None:
-    from apprentice.cli.irl import rule_weights
+    from apprentice.cli.irl import _add_intention_constants
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--drivers", type=int, default=10, help="drivers per style")
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per driver")
-    parser.add_argument("--rollouts", type=int, default=100, help="rollouts per driver's expert")
+    parser.add_argument("--drivers", type=int, default=DRIVERS, help="drivers per style")
+    parser.add_argument("--episodes", type=int, default=EPISODES, help="episodes per driver")
+    parser.add_argument("--rollouts", type=int, default=ROLLOUTS, help="rollouts per driver's expert")
     parser.add_argument("--features", nargs="+", default=["stop,progress,comfort", "smooth"])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--k", type=int, help="K given (default: chosen by BIC)")
-    parser.add_argument("--constants", choices=["fixed", "intention"], default="fixed")
-    parser.add_argument("--likelihood", default="girl", help="with --constants intention")
-    parser.add_argument("--criterion", default="BIC", help="with --constants intention: BIC or ICL")
-    parser.add_argument("--rules", type=rule_weights, default={},
-                        help="with --constants intention: rule terms' fixed weights")  # fmt: skip
+    _add_intention_constants(parser)  # irl cluster's --constants, --likelihood, --rules, --criterion
     parser.add_argument("--name", default="multi_intent", help="bench/<name>.md and .json")
     parser.add_argument(
         "--report-only", action="store_true",
