@@ -250,6 +250,7 @@ def format_intentions(summary: dict[str, Any]) -> str:
         + ", ".join(f"K={k}: {v:.1f}" for k, v in summary["criterion_values"].items())
     )
     lines = [f"{summary['k']} intentions ({how}); over-dispersion φ {summary['dispersion']:.2f}"]
+    lines.append(settings_line(summary["settings"]))
     for k, intention in enumerate(summary["intentions"]):
         bounds = intention["intervals"] or {name: (np.nan, np.nan) for name in intention["weights"]}
         weights = "  ".join(
@@ -270,6 +271,15 @@ def format_intentions(summary: dict[str, Any]) -> str:
         f"({cost['clustering_cpu']:.1f} CPU s)"
     )
     return "\n".join(lines)
+
+
+def settings_line(settings: dict[str, Any]) -> str:
+    """The clustering's model in one line: its constants, likelihood and any fixed rule weights."""
+    line = f"  constants {settings['constants']}, likelihood {settings['likelihood']}"
+    if settings["rules"]:
+        fixed = ", ".join(f"{name} {weight:g}" for name, weight in settings["rules"].items())
+        line += f"; rules at fixed weights: {fixed} (GIRL recovers the other terms)"
+    return line
 
 
 def export_intention(intentions_path: Path, k: int, demos_path: Path, out: Path) -> list[str]:

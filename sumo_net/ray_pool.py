@@ -25,7 +25,7 @@ from sumo_net.env import StopSignEnv
 from sumo_net.env_inputs import STEP_LENGTH
 from sumo_net.errors import InputError
 from sumo_net.progress import progress_bar
-from sumo_net.rollout import Case, LostItem, Policy, WorkerError, _sigterm_deferred, run_episode
+from sumo_net.rollout import Case, LostItem, Policy, WorkerError, run_episode, sigterm_deferred
 from sumo_net.trajectory import Trajectory
 
 Item = TypeVar("Item")
@@ -43,7 +43,7 @@ def _wait(refs: list[Any], num_returns: int, timeout_s: float | None = None) -> 
     """The first `num_returns` of `refs` that are ready (fewer if `timeout_s`, s, passes first).
 
     Waited for in slices of `WAIT_SLICE_S`, each with a SIGTERM held and delivered after it
-    (`sumo_net.rollout._sigterm_deferred`): Ray runs the Python signal handlers inside its wait, and
+    (`sumo_net.rollout.sigterm_deferred`): Ray runs the Python signal handlers inside its wait, and
     the command's SIGTERM handler, which raises, came back from Ray 2.61 only once a call ended (an
     episode, minutes on a long road), and then as a `SystemError` ("returned a result with an
     exception set"), which the pool took for a failed item: a traceback, exit code 1 rather than
@@ -53,7 +53,7 @@ def _wait(refs: list[Any], num_returns: int, timeout_s: float | None = None) -> 
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while True:
         left = WAIT_SLICE_S if deadline is None else min(WAIT_SLICE_S, deadline - time.monotonic())
-        with _sigterm_deferred():
+        with sigterm_deferred():
             ready, _ = ray.wait(refs, num_returns=num_returns, timeout=max(0.0, left))
         if len(ready) == num_returns or (deadline is not None and time.monotonic() >= deadline):
             return ready
@@ -196,7 +196,7 @@ class RayPool:
                     actor = next(a for a, calls in queued.items() if calls and calls[0][1] == ready)
                     index, _ = queued[actor].popleft()
                     try:
-                        with _sigterm_deferred():  # ready: at once
+                        with sigterm_deferred():  # ready: at once
                             results[index] = ray.get(ready)
                     except ray.exceptions.RayActorError as error:
                         self._replace(actor, queued, todo)

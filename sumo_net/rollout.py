@@ -210,7 +210,7 @@ def _sigint_ignored() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _sigterm_deferred() -> Iterator[None]:
+def sigterm_deferred() -> Iterator[None]:
     """Hold a SIGTERM that comes meanwhile, and deliver it on leaving (from the main thread only;
     elsewhere nothing changes).
 
@@ -306,7 +306,7 @@ class RolloutPool:
             initializer=_init_worker,
             initargs=(self.step_length, self._started, os.getpid()),
         )
-        with _sigint_ignored(), _sigterm_deferred():
+        with _sigint_ignored(), sigterm_deferred():
             for _ in range(self.workers):
                 self._executor.submit(_start_worker)
 

@@ -59,7 +59,7 @@ def test_cluster_separates_two_known_styles(two_styles, tmp_path):
         assert np.isclose(sum(intention["weights"].values()), 1.0)
         for name, (low, high) in intention["intervals"].items():
             assert low - 0.01 <= intention["weights"][name] <= high + 0.01  # the grid's step
-    assert "2 intentions (given)" in done.stdout
+    assert "2 intentions (given)" in done.stdout and "constants fixed, likelihood girl\n" in done.stdout
     table, note = intention_blocks(out)  # the report's section
     assert len(table.frame) == 2 and "2 intentions (given) over 6 drivers" in note.text
     assert sorted(", ".join(table.frame["drivers"]).split(", ")) == sorted(truth_ids(two_styles))
@@ -301,6 +301,10 @@ def test_rules_fixed_in_every_intention(two_styles, tmp_path):
     found, truth = memberships(intentions, two_styles)
     assert adjusted_rand_index(found, truth) == 1.0
     assert intentions["settings"]["rules"] == {"stop": 1.0, "overspeed_linear": 2.0}
+    assert (
+        "likelihood girl-pooled+constants; rules at fixed weights: stop 1, overspeed_linear 2"
+        in done.stdout
+    )
     for intention in intentions["intentions"]:
         weights = intention["weights"]
         assert weights["overspeed_linear"] == pytest.approx(2.0 * weights["stop"])

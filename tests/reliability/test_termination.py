@@ -200,16 +200,16 @@ def _raise_stopped(_signum: int, _frame: object) -> None:
 
 
 def test_a_sigterm_while_the_workers_start_is_delivered_once_they_are_registered():
-    """`sumo_net.rollout._sigterm_deferred`, around the pool's start: a SIGTERM inside runs no
+    """`sumo_net.rollout.sigterm_deferred`, around the pool's start: a SIGTERM inside runs no
     handler there and reaches the handler in place on leaving (before: `Terminated` raised between a
     worker's spawn and its registration left that worker alive, printing a traceback on the parent's
     semaphores; `make test-all`'s SIGTERM-at-10-moments test caught it)."""
-    from sumo_net.rollout import _sigterm_deferred
+    from sumo_net.rollout import sigterm_deferred
 
     previous = signal.signal(signal.SIGTERM, _raise_stopped)
     try:
         ran_through = False
-        with pytest.raises(_Stopped), _sigterm_deferred():
+        with pytest.raises(_Stopped), sigterm_deferred():
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.05)  # time for Python to run a handler, were one to run here
             ran_through = True
