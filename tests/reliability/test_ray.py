@@ -115,12 +115,15 @@ def test_an_actor_killed_mid_batch_fails_only_its_case(dies, local_ray, run, bat
 
 
 STOPPED_MID_MAP = """
-import sys, time
+import faulthandler, pathlib, signal, sys, time
 import ray
 from apprentice.cli.main import Terminated, _sigterm_raises
 from sumo_net.ray_pool import RayPool
 
-def sleeps(env, item):  # an episode longer than the test: the pool is in Ray's wait when signalled
+faulthandler.register(signal.SIGUSR1, all_threads=True)  # the test's view of a hang
+
+def sleeps(env, item, started=pathlib.Path(sys.argv[1])):  # outlasts the test: the pool waits in Ray
+    (started / str(item)).touch()
     time.sleep(600)
 
 with _sigterm_raises():
@@ -132,28 +135,46 @@ with _sigterm_raises():
         print(type(stop).__name__, flush=True)
 """
 """A command's RayPool (the CLI's SIGTERM handling) in a map whose episodes outlast the test; it
-prints its actors' pids, then what stopped it."""
+prints its actors' pids, marks each episode begun in the folder it is given, then prints what stopped
+it. SIGUSR1 dumps its threads' stacks to stderr."""
+
+
+def communicate_or_dump(process: subprocess.Popen) -> tuple[str, str]:
+    """`process`'s stdout and stderr once it exits; past `HANG_LIMIT_S` it fails the test with the
+    stacks of its threads (SIGUSR1, `STOPPED_MID_MAP`), so that a hang says where it hangs."""
+    try:
+        return process.communicate(timeout=HANG_LIMIT_S)
+    except subprocess.TimeoutExpired:
+        os.kill(process.pid, signal.SIGUSR1)
+        time.sleep(2.0)
+        os.killpg(process.pid, signal.SIGKILL)
+        pytest.fail(f"still running {HANG_LIMIT_S:g} s after the signal:\n{process.communicate()[1]}")
 
 
 @pytest.mark.slow  # starts a Ray of its own (seconds)
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
-def test_a_signal_mid_map_stops_the_pool_at_once_and_leaves_no_actor(how):
+def test_a_signal_mid_map_stops_the_pool_at_once_and_leaves_no_actor(how, tmp_path):
     """SIGTERM (Ctrl-C) while the pool waits in Ray: the command sees `Terminated`
     (KeyboardInterrupt) within seconds, its actors and Ray are gone with it. Before: SIGTERM came
     back from Ray's wait only once an episode ended (here never), as a SystemError that the pool
     took for a failed item (a traceback, exit code 1, fresh actors started), and Ctrl-C waited 30 s
-    for the busy actors before killing them."""
+    for the busy actors before killing them. The signal comes once both actors run an episode, so
+    the map has queued its calls and waits (a fixed sleep was short on a loaded machine)."""
     with subprocess.Popen(
-        [sys.executable, "-c", STOPPED_MID_MAP], env=dict(os.environ, PYTHONPATH=str(ROOT)),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        [sys.executable, "-c", STOPPED_MID_MAP, str(tmp_path)],
+        env=dict(os.environ, PYTHONPATH=str(ROOT)), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True,
     ) as process:  # fmt: skip
         try:
             actors = [int(pid) for pid in process.stdout.readline().split()]
             assert len(actors) == 2, process.communicate(timeout=HANG_LIMIT_S)
-            time.sleep(2.0)  # the map's calls queued, the pool in `ray.wait`
+            begun = time.monotonic()
+            while len(list(tmp_path.iterdir())) < 2 and time.monotonic() - begun < HANG_LIMIT_S:
+                time.sleep(0.1)
+            time.sleep(0.5)  # from the calls' submission into `ray.wait`
             os.kill(process.pid, how)
             signalled = time.monotonic()
-            stdout, stderr = process.communicate(timeout=HANG_LIMIT_S)
+            stdout, stderr = communicate_or_dump(process)
             took_s = time.monotonic() - signalled
         finally:
             if process.poll() is None:
