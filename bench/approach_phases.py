@@ -3,9 +3,11 @@ line, from there to 3 m, and from 3 m to rest, medians over the unseen cases of
 `bench/reward_test_roads.py` (the optimum of one style's split reward, that style's SUMO drivers).
 
     python bench/approach_phases.py [--style normal] [--seed 0] [--mark 80] [--work DIR]
+        [--features stop_linear,...] [--rules stop_linear=1,...]
 
-The reward is the per-style split of bench/reward_test_roads.md (`stop_linear` 1, the linear hinges 2,
-GIRL on `comfort_over_b_c_linear`, the style's measured constants). Prints the medians.
+The reward is by default the per-style split of bench/reward_test_roads.md (`stop_linear` 1, the linear
+hinges 2, GIRL on `comfort_over_b_c_linear`, the style's measured constants); `--features` and `--rules`
+as bench/reward_test_roads.py's. Prints the medians.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.reward_terms import optimum_drives, unseen_cases  # noqa: E402
-from bench.reward_test_roads import style_drives, style_reward  # noqa: E402
+from bench.reward_test_roads import parse_rules, style_drives, style_reward  # noqa: E402
 from bench.rule_weights import FEATURES, SPLIT_RULES  # noqa: E402
 
 REST_MARK_M = 3.0
@@ -46,9 +48,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--mark", type=float, default=80.0, help="d_stop (m) where the approach starts")
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
+    parser.add_argument("--features", default=",".join(FEATURES))
+    parser.add_argument("--rules", default=",".join(f"{k}={w:g}" for k, w in SPLIT_RULES.items()))
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    settings = GirlSettings(FEATURES, "demos", rules=SPLIT_RULES, constants="demos")
+    rules = parse_rules(args.rules)
+    settings = GirlSettings(args.features.split(","), "demos", rules=rules, constants="demos")
     cases = unseen_cases(6, 1)
     drivers = np.array([phases(t, args.mark) for t in style_drives(cases, args.style)])
     with RolloutPool(1) as pool:

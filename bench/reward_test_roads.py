@@ -47,6 +47,11 @@ SHARE = 1.0 / 3.0
 """The largest gap to its own style, as a share of the neighbour distance (issue 24)."""
 
 
+def parse_rules(text: str) -> dict[str, float]:
+    """`--rules` "term=weight,..." as {term: weight} (empty: the simplex)."""
+    return {k: float(w) for k, w in (p.split("=") for p in text.split(",") if p)}
+
+
 def style_drives(cases: list, style: str) -> list:
     """SUMO's driver of `style` (each road's car, the style's preset, nothing drawn) on each case."""
     from apprentice.evaluation.resolve import reference_driver, style_preset
@@ -65,25 +70,32 @@ def style_drives(cases: list, style: str) -> list:
     return trajectories
 
 
-def style_reward(style: str, seed: int, settings, work: Path, pool) -> tuple:
-    """GIRL's reward from `style`'s demonstrations on the training roads (its constants by
-    `settings.constants`), and its scale-free residual."""
+def style_demos(style: str, seed: int, work: Path):
+    """`style`'s 150 SUMO demonstrations (30 bad, 25–70 km/h) on the training roads, made once in
+    `work` (demos_<style>_<seed>.csv) and loaded."""
     from apprentice.config import scenario_folders
-    from irl.demo_constants import demo_constants
     from irl.demos.dataset import DemoSet
     from irl.demos.generate import DemoSpec, generate_demos
-    from irl.expert_fit import fit_expert
-    from irl.girl_inputs import GIRL_GAMMA, girl_inputs
-    from irl.policy_io import ExpertClass
-    from irl.reward import Reward
-    from irl.reward_fit import fit_girl
 
     path = work / f"demos_{style}_{seed}.csv"
     if not path.is_file():
         roads = [str(f) for f in scenario_folders(TRAIN_FAMILY, workers=1)]
         spec = DemoSpec(style, 150, 30, (25.0, 70.0), seed, roads)
         generate_demos(spec, 1, path, ["bench/reward_test_roads.py"])
-    demos = DemoSet.load(path)
+    return DemoSet.load(path)
+
+
+def style_reward(style: str, seed: int, settings, work: Path, pool) -> tuple:
+    """GIRL's reward from `style`'s demonstrations on the training roads (its constants by
+    `settings.constants`), and its scale-free residual."""
+    from irl.demo_constants import demo_constants
+    from irl.expert_fit import fit_expert
+    from irl.girl_inputs import GIRL_GAMMA, girl_inputs
+    from irl.policy_io import ExpertClass
+    from irl.reward import Reward
+    from irl.reward_fit import fit_girl
+
+    demos = style_demos(style, seed, work)
     expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp")).policy
     config = demo_constants(demos, settings.constants)
     inputs = girl_inputs(demos, expert, settings.features, "demos", config, pool=pool, seed=seed)
@@ -200,8 +212,8 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    rules = {k: float(w) for k, w in (p.split("=") for p in args.rules.split(",") if p)}
-    settings = GirlSettings(args.features.split(","), "demos", rules=rules, constants=args.constants)
+    settings = GirlSettings(args.features.split(","), "demos", rules=parse_rules(args.rules),
+                            constants=args.constants)  # fmt: skip
     cases = unseen_cases(args.roads, args.workers)
     command = " ".join(["python bench/reward_test_roads.py", *sys.argv[1:]])
     rows = []

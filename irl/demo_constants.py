@@ -10,6 +10,13 @@ already computes (`sumo_net.metrics`, docs/reward.md#the-demonstrators-constants
     d*  = median_e stop_distance(e)    (m, d_stop at rest)
     k   = median_e cruise_ratio(e)     (1, the 0.9 quantile of v / v_lim once settled)
 
+and, with b_c, the approach's time headway (`stop_headway`, `RewardConfig.stop_headway`):
+
+    τ = median_e median_k τ_k,   τ_k = (2 b_c x_k + v_r² − v_k²) / (2 b_c (v_k − v_r))   (s)
+
+over the steps k of each episode's last braking (x_k = d_stop − d_stop at rest, v_k > 2 v_r): the τ
+whose headway curve v_h passes through (x_k, v_k) (`irl.reward_terms.headway_speed` solved for τ).
+
 The median, not the mean: one episode far from the driver's plan moves the mean, not the median (the
 conservative set of bench/reward_test_roads.py, seed 0: peak braking median 1.82 m/s², mean 2.00, one
 good episode at 8.5). The other constants (σ's, g, v*, p) keep their defaults.
@@ -24,8 +31,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from irl.reward_config import DEFAULT_REWARD_CONFIG, RewardConfig
+from sumo_net.env import REST_SPEED
 from sumo_net.errors import InputError
-from sumo_net.metrics import cruise_ratio, peak_braking, stop_distance
+from sumo_net.metrics import column, cruise_ratio, peak_braking, stop_distance
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -48,7 +56,26 @@ def measured_constants(
     peak braking (m/s²), stop distance (m) and cruise/limit; `InputError` without an episode."""
     if not episodes:
         raise InputError("constants = demos: no good stopped episode to measure the constants from")
-    return constants_of(episode_constants(episodes), base=base)
+    config = constants_of(episode_constants(episodes), base=base)
+    tau = np.median([stop_headway(e, config.comfortable_decel) for e in episodes])
+    return replace(config, stop_headway=max(0.0, float(tau)))
+
+
+def stop_headway(episode: Trajectory, b_c: float) -> float:
+    """τ (s) of one stopped episode: the median over its last braking's steps (a < 0 up to rest, v > 2
+    v_r) of the τ_k whose headway curve at b_c (m/s²) passes through the step (module docstring)."""
+    d, v, a = (column(episode, name) for name in ("d_stop", "v", "a"))
+    braking = np.flatnonzero(a >= 0.0)
+    start = braking[-1] + 1 if braking.size else 0  # the first step of the last braking
+    firm = np.flatnonzero(-a[start:] >= 0.5 * b_c)
+    start += firm[0] if firm.size else 0  # from where it first brakes at b_c / 2 or more
+    x, v = d[start:] - d[-1], v[start:]
+    keep = v > 2.0 * REST_SPEED
+    if not keep.any():
+        return 0.0
+    x, v = x[keep], v[keep]  # (K,) m, m/s
+    tau = (2.0 * b_c * x + REST_SPEED**2 - v * v) / (2.0 * b_c * (v - REST_SPEED))
+    return float(np.median(tau))
 
 
 def episode_constants(episodes: Sequence[Trajectory]) -> np.ndarray:

@@ -56,6 +56,13 @@ class RewardConfig:
     bound v by k·v_lim (and the next limit by k·v_lim_next), so a driver who holds k·v_lim as the
     demonstrator does pays nothing. 1.0, the limit itself (the rule the map states), unless measured
     from the demonstrations (`irl.demo_constants`: the median cruise/limit)."""
+    stop_headway: float = 0.9
+    """τ (s), the time headway of the approach to the stop: `stop_headway_linear` bounds v by the speed
+    v_h = −b_c τ + √((b_c τ + v_r)² + 2 b_c (d_stop − d*)₊) from which the car brakes softly to rest at
+    d* (on it a = b_c v/(v + b_c τ): b_c while fast, the last creep v ≈ (d_stop − d*)/τ). 0.9 s: SUMO's
+    normal driver's as `[girl] constants = "demos"` measures it (`irl.demo_constants.stop_headway`,
+    0.85–0.88 s on its training demonstrations of bench/reward_test_roads.py, seeds 0–2), not its IDM
+    `tau` 1.2 s (IDM's T is a headway to a car ahead; toward the stop line it shapes the creep)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -66,6 +73,8 @@ class RewardConfig:
             "sigma_v", "sigma_d", "comfort_g", "g", "speed_exponent", "comfortable_decel",
             "cruise_share",
         )  # fmt: skip
+        if self.stop_headway < 0.0:
+            raise InputError(f"reward config stop_headway must be ≥ 0, got {self.stop_headway}")
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise InputError(f"reward config {name} must be positive, got {getattr(self, name)}")

@@ -59,6 +59,15 @@ The terms:
   come to rest σ_d² (1 − γ)/(v Δt) before d* (0.33 m from 15 m/s); the kink's slope 1/σ_d per step is
   an exact penalty on where the car rests (docs/reward.md#where-the-optimum-comes-to-rest).
 
+- `stop_headway_linear`: −(v − v_h)₊ / v_lim, v_h = −b_c τ + √((b_c τ + v_r)² + 2 b_c (d_stop − d*)₊)
+  (τ = `RewardConfig.stop_headway`, v_r = `sumo_net.env.REST_SPEED`): the Gipps/Krauss safe speed toward
+  a standing obstacle at d*, with a reaction time τ, so that v_h(d*) = v_r. Along v_h the deceleration is
+  b_c v/(v + b_c τ): near b_c while fast, soft in the last metres, where v_h ≈ (d_stop − d*)/τ creeps
+  to rest, as SUMO's drivers do (their braking falls from 1.8 m/s² 10 m before rest to 0.4 at 0.5 m,
+  normal style; docs/reward.md#the-approachs-headway). A braking cost on a alone cannot give that
+  shape: its optimum brakes at one level (b_c) and arrives sooner. At τ = 0 it is `stop_demand`'s
+  bound v_stop, unsquared.
+
 Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
 (the env's state has only the last applied a), so it could not be a function of s.
 """
@@ -74,6 +83,7 @@ import numpy as np
 
 from irl.reward_config import RewardConfig
 from sumo_net.dynamics import Value
+from sumo_net.env import REST_SPEED
 from sumo_net.errors import InputError
 
 COLUMNS = ("v", "a", "d_stop", "v_lim", "v_lim_next", "d_lim_next")
@@ -232,6 +242,21 @@ def stop_demand(s: State, c: RewardConfig) -> Value:
     return _excess(s.v, v_stop, s.v_lim)
 
 
+def headway_speed(s: State, c: RewardConfig) -> Value:
+    """v_h = −b_c τ + √((b_c τ + v_r)² + 2 b_c (d_stop − d*)₊) (m/s), τ = `stop_headway` (s), v_r =
+    `REST_SPEED`: the speed that brakes along the headway curve to rest (v_r) at d*."""
+    ops = _ops(s.v, s.d_stop)
+    b_tau = c.comfortable_decel * c.stop_headway
+    room = 2.0 * c.comfortable_decel * ops.maximum(0.0, s.d_stop - c.d_star)
+    return ops.sqrt((b_tau + REST_SPEED) ** 2 + room) - b_tau
+
+
+def stop_headway_linear(s: State, c: RewardConfig) -> Value:
+    """−(v − v_h)₊ / v_lim, v_h = `headway_speed` (m/s): an exact penalty on approaching the stop
+    faster than the style's headway curve."""
+    return -_share_over(s.v, headway_speed(s, c), s.v_lim)
+
+
 def hard_braking(s: State, c: RewardConfig) -> Value:
     """−((−a − b_c)₊ / g)²: braking beyond the comfortable deceleration b_c, in g, squared."""
     beyond = _ops(s.a).maximum(0.0, -s.a - c.comfortable_decel) / c.g
@@ -290,6 +315,7 @@ TERMS: dict[str, Term] = {
         Term("comfort_over_b_c_linear", "1", comfort_over_b_c_linear, ("a",)),
         Term("braking_over_b_c", "1", braking_over_b_c, ("a",)),
         Term("stop_linear", "1", stop_linear, ("v", "d_stop"), ran_stop=-1.0),
+        Term("stop_headway_linear", "1", stop_headway_linear, ("v", "d_stop", "v_lim")),
         *(Term(basis_name(b_k), "1", braking_over(b_k), ("a",)) for b_k in BRAKING_BASIS_MS2),
     )
 }

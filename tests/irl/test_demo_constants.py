@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -51,6 +52,23 @@ def test_the_measured_constants_tell_the_styles_apart(styles):
     assert calm.comfortable_decel < 2.5 < bold.comfortable_decel
     assert calm.cruise_share < 1.0 < bold.cruise_share
     assert bold.d_star < calm.d_star
+    assert bold.stop_headway < calm.stop_headway  # IDM's tau 0.8 s and 1.6 s
+
+
+def test_the_headway_is_the_tau_of_the_curve_the_approach_follows():
+    """An approach that cruises, then follows the headway curve at τ = 0.7 s to rest: `stop_headway`
+    measures 0.7 s; braking at b_c all the way (`stop_demand`'s bound) measures about 0."""
+    from irl.demo_constants import stop_headway
+    from irl.reward_terms import headway_speed
+
+    c = replace(DEFAULT_REWARD_CONFIG, comfortable_decel=3.0, d_star=0.0, stop_headway=0.7)
+    for tau in (0.7, 0.0):
+        x = np.concatenate([np.linspace(120.0, 60.0, 30), np.geomspace(40.0, 0.02, 80), [0.0]])
+        v = np.minimum(headway_speed(State(d_stop=x), replace(c, stop_headway=tau)), 15.0)
+        v[-1] = 0.05
+        a = np.concatenate([[0.0], np.diff(v)])  # < 0 once braking; every braking point is on the curve
+        episode = {"d_stop": x, "v": v, "a": a}
+        assert stop_headway(episode, c.comfortable_decel) == pytest.approx(tau, abs=1e-9)
 
 
 def test_bad_constants_are_refused():

@@ -192,6 +192,31 @@ def test_where_the_stop_terms_rest_under_the_time_cost(name, offset_m):
     assert delta[np.argmin(cost)] == pytest.approx(offset_m, abs=0.002)
 
 
+def test_stop_headway_linear_by_hand():
+    """v_h = −b τ + √((b τ + v_r)² + 2 b (d − d*)₊): v_r at d* and after it, `stop_demand`'s
+    √(2 b (d − d*)) at τ = 0 (up to v_r), and along it the deceleration b v/(v + b τ); the term is 0
+    on or below v_h and −(v − v_h)/v_lim above."""
+    from irl.reward_terms import headway_speed
+    from sumo_net.env import REST_SPEED
+
+    c = replace(DEFAULT_REWARD_CONFIG, comfortable_decel=2.0, d_star=2.0, stop_headway=1.0)
+    x = np.array([0.0, 0.5, 2.0, 10.0, 50.0])
+    v_h = headway_speed(State(d_stop=c.d_star + x), c)
+    np.testing.assert_allclose(v_h, np.sqrt((2.0 + REST_SPEED) ** 2 + 4.0 * x) - 2.0)
+    assert headway_speed(State(v=0.0, d_stop=c.d_star), c) == pytest.approx(REST_SPEED)
+    assert headway_speed(State(v=0.0, d_stop=0.0), c) == pytest.approx(REST_SPEED)
+    no_headway = headway_speed(State(d_stop=c.d_star + x), replace(c, stop_headway=0.0))
+    np.testing.assert_allclose(no_headway, np.sqrt(REST_SPEED**2 + 4.0 * x))
+    dx = 1e-6  # along the curve a = v dv/dx
+    slope = (headway_speed(State(d_stop=c.d_star + x[1:] + dx), c) - v_h[1:]) / dx
+    np.testing.assert_allclose(v_h[1:] * slope, 2.0 * v_h[1:] / (v_h[1:] + 2.0), rtol=1e-4)
+    value = TERMS["stop_headway_linear"].value
+    v = v_h + np.array([-1.0, 0.0, 0.5, 2.0, 3.0])
+    expected = -np.maximum(0.0, v - v_h) / 20.0
+    np.testing.assert_allclose(value(State(v=v, d_stop=c.d_star + x, v_lim=20.0), c), expected)
+    assert value(State(v=float(v[3]), d_stop=12.0, v_lim=20.0), c) == pytest.approx(-0.1)
+
+
 def test_braking_over_b_c_is_the_linear_comfort_braking_half():
     c = replace(DEFAULT_REWARD_CONFIG, comfortable_decel=1.8)
     a = np.array([1.0, 0.0, -1.8, -2.8, -6.0])
