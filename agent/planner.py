@@ -56,6 +56,15 @@ class PlannerGrid:
     """Pedal values in [−0.6, 0]: braking up to 0.6 g in steps of 0.025 (0.25 m/s²)."""
     throttle_levels: int = 21
     """Pedal values in [0, 1]: the drive force in steps of 5 %."""
+    anchor: bool = True
+    """Put a node of the d_stop grid on the reward's d* (`origin`). Bilinear interpolation between
+    nodes cuts the peak of the stop terms at d* (`stop_linear`'s kink most), so with d* inside a cell
+    the optimum came to rest up to 0.3 m short of it (bench/reward_test_roads.md); at d* = 2 m and a
+    1 m grid the nodes are the same either way."""
+
+    def origin(self, d_star: float) -> float:
+        """d_stop (m) of the grid's first node: d* mod d_step when `anchor`, else 0."""
+        return float(d_star % self.d_step) if self.anchor else 0.0
 
     def pedals(self) -> np.ndarray:
         """(A,) the pedal grid, braking then throttle, 0 once."""
@@ -145,9 +154,12 @@ class GridLookup:
     """(..., 4) their weights, summing to 1."""
 
 
-def grid_lookup(d: np.ndarray, v: np.ndarray, shape: tuple[int, int], grid: PlannerGrid) -> GridLookup:
-    """Where points (d m, v m/s; one shape) fall on the grid, clipped onto its edges."""
-    x = np.clip(d / grid.d_step, 0.0, shape[0] - 1.0)
+def grid_lookup(
+    d: np.ndarray, v: np.ndarray, shape: tuple[int, int], grid: PlannerGrid, origin: float = 0.0
+) -> GridLookup:
+    """Where points (d m, v m/s; one shape) fall on the grid whose first d node is `origin` (m),
+    clipped onto its edges."""
+    x = np.clip((d - origin) / grid.d_step, 0.0, shape[0] - 1.0)
     y = np.clip(v / grid.v_step, 0.0, shape[1] - 1.0)
     i = np.minimum(x.astype(np.int64), shape[0] - 2)
     k = np.minimum(y.astype(np.int64), shape[1] - 2)
@@ -175,10 +187,15 @@ class PlannedPolicy:
         """(A,) the grid's pedals, made once rather than on every step."""
         return self.grid.pedals()
 
+    @property
+    def origin(self) -> float:
+        """d_stop (m) of H's first row (`PlannerGrid.origin` at the reward's d*)."""
+        return self.grid.origin(self.reward.config.d_star)
+
     def action_values(self, d: np.ndarray, v: np.ndarray) -> np.ndarray:
         """(S, A) the held look-ahead's value of each pedal from states d (S,) m and v (S,) m/s."""
         ahead = held_lookahead(self.reward, self.gamma, self.scenario, d, v, self.pedals, self.grid.hold)
-        lookup = grid_lookup(ahead.d_end, ahead.v_end, self.h.shape, self.grid)
+        lookup = grid_lookup(ahead.d_end, ahead.v_end, self.h.shape, self.grid, self.origin)
         later = (self.h.ravel()[lookup.index] * lookup.weight).sum(axis=-1)
         return ahead.gain + self.gamma**self.grid.hold * np.where(ahead.alive, later, 0.0)
 
@@ -200,13 +217,14 @@ def plan(
     step: every pedal), then evaluates that choice with `EVALUATION_SWEEPS` sweeps of
     H ← g_π + γ^m P_π H (a sparse matrix: each row interpolates between 4 grid points; cheap), warm
     from the last H. It stops when the choice no longer changes."""
-    d_max = float(np.ceil(scenario.stop.position / grid.d_step) * grid.d_step)
-    d_axis = np.arange(0.0, d_max + grid.d_step / 2, grid.d_step)
+    origin = grid.origin(reward.config.d_star)
+    n_d = int(np.ceil((scenario.stop.position - origin) / grid.d_step)) + 1  # the last node ≥ the start
+    d_axis = origin + grid.d_step * np.arange(n_d)
     v_axis = np.arange(0.0, grid.v_max + grid.v_step / 2, grid.v_step)
     d, v = (x.ravel() for x in np.meshgrid(d_axis, v_axis, indexing="ij"))
     ahead = held_lookahead(reward, gamma, scenario, d, v, grid.pedals(), grid.hold)
     shape = (len(d_axis), len(v_axis))
-    lookup = grid_lookup(ahead.d_end, ahead.v_end, shape, grid)
+    lookup = grid_lookup(ahead.d_end, ahead.v_end, shape, grid, origin)
     carry = (gamma**grid.hold * ahead.alive)[..., None] * lookup.weight
     h = np.zeros(len(d))
     choice = np.full(len(d), -1)

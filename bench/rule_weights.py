@@ -11,8 +11,12 @@ timeout) and the median cruise/limit at most k (to 3 decimals: the hinge binds);
 roads, and one w for every style.
 
     python bench/rule_weights.py [--style normal] [--seed 0] [--weights 1 2 5 10] [--workers 1]
+        [--headway]
 
-Writes bench/rule_weights.md.
+`--headway` adds the third rule hinge, `stop_headway_linear` (docs/reward.md#the-approachs-headway), at
+the same w.
+
+Writes bench/rule_weights.md (with `--headway`, bench/rule_weights_headway.md).
 """
 
 from __future__ import annotations
@@ -37,9 +41,15 @@ FEATURES = ("stop_linear", "comfort_over_b_c_linear", "overspeed_linear", "antic
 """The style bench's split set: the rule terms and the one style term."""
 
 
-def split_rules(w: float) -> dict[str, float]:
-    """The split's fixed rule weights: the stop at 1, both speed rules at `w`."""
-    return {"stop_linear": 1.0, "overspeed_linear": w, "anticipation_linear": w}
+HEADWAY = "stop_headway_linear"
+"""The approach's rule hinge that `--headway` adds (docs/reward.md#the-approachs-headway)."""
+
+
+def split_rules(w: float, headway: bool = False) -> dict[str, float]:
+    """The split's fixed rule weights: the stop at 1, both speed rules (and the headway hinge when
+    `headway`) at `w`."""
+    rules = {"stop_linear": 1.0, "overspeed_linear": w, "anticipation_linear": w}
+    return {**rules, HEADWAY: w} if headway else rules
 
 
 SPLIT_RULES = split_rules(2.0)
@@ -50,8 +60,9 @@ def weight_row(w: float, args, cases: list, pool) -> dict:
     """GIRL's split reward at rule weight `w` and its optimum's medians on the training cases."""
     from irl.reward_fit import GirlSettings
 
-    rules = split_rules(w)
-    settings = GirlSettings(FEATURES, "demos", rules=rules, constants="demos")
+    rules = split_rules(w, args.headway)
+    features = (*FEATURES, HEADWAY) if args.headway else FEATURES
+    settings = GirlSettings(features, "demos", rules=rules, constants="demos")
     reward, residual = style_reward(args.style, args.seed, settings, args.work, pool)
     trajectories = optimum_drives(reward, cases, pool)
     medians = per_case(trajectories).median()
@@ -78,6 +89,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--weights", type=float, nargs="+", default=[1.0, 2.0, 5.0, 10.0])
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--headway", action="store_true", help=f"add {HEADWAY} at w")
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
@@ -86,22 +98,24 @@ def main() -> None:
         rows = [weight_row(w, args, cases, pool) for w in args.weights]
     chosen = next((row["w"] for row in rows if row["holds"]), None)
     commit = head_commit()
+    extra = " and " + HEADWAY if args.headway else ""
     command = " ".join(["python bench/rule_weights.py", *sys.argv[1:]])
     lines = [
         "# The split's rule weight, chosen on the training roads",
         "",
         f"`{command}` (commit {commit}, {time.strftime('%Y-%m-%d')}, 2 cores shared with other work). "
         f"The {args.style} style, seed {args.seed}: rules stop_linear 1, overspeed_linear and "
-        "anticipation_linear w; GIRL's NNLS on comfort_over_b_c_linear, the constants from the "
-        f"demonstrations; its optimum on the {len(cases)} fair cases of the 12 training roads. holds: "
-        "every case stopped and the median cruise/limit ≤ k.",
+        f"anticipation_linear{extra} w; GIRL's NNLS on comfort_over_b_c_linear, the constants from "
+        f"the demonstrations; its optimum on the {len(cases)} fair cases of the 12 training roads. "
+        "holds: every case stopped and the median cruise/limit ≤ k.",
         "",
         markdown_table(pd.DataFrame(rows), digits=3),
         "",
         f"The smallest w that holds: {chosen}.",
         "",
     ]
-    (HERE / "rule_weights.md").write_text("\n".join(lines))
+    name = "rule_weights_headway.md" if args.headway else "rule_weights.md"
+    (HERE / name).write_text("\n".join(lines))
     print("\n".join(lines))
 
 

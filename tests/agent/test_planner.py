@@ -83,3 +83,57 @@ def test_the_planner_reads_the_next_limit_as_the_env_reports_it(limit_drop_scena
     actual = ANTICIPATING.discounted_return(trajectory, GAMMA)
     assert predicted == pytest.approx(actual, rel=0.02, abs=0.05)
     assert trajectory.outcome == "stopped"
+
+
+HEADWAY_TERMS = ("stop_linear", "comfort_over_b_c_linear", "stop_headway_linear")
+"""The stop, the style's braking cost and the approach's headway hinge
+(docs/reward.md#the-approachs-headway)."""
+
+
+def test_the_optimum_under_the_headway_hinge_rides_its_curve():
+    """With `stop_headway_linear` (w = 2, as bench/reward_test_roads.md's) the optimum approaches near
+    the headway curve v_h, braking softly in the last metres, so it comes to rest later than under the
+    braking cost alone, which brakes at one level b_c (the default grid: the coarse one cannot resolve
+    the last metres)."""
+    from irl.reward_terms import State, headway_speed
+    from sumo_net.metrics import column, time_to_stop
+
+    scenario = Scenario.load(DEFAULT_SCENARIO)
+    weights = {"with": np.array([1.0, 40.0, 2.0]), "without": np.array([1.0, 40.0, 0.0])}
+    cases = [Case(kmh / 3.6, seed=i) for i, kmh in enumerate((30, 60))]
+    with RolloutPool(workers=0) as pool:
+        runs = {k: pool.run(plan(Reward(w, HEADWAY_TERMS), GAMMA, scenario), cases)
+                for k, w in weights.items()}  # fmt: skip
+    config = Reward(weights["with"], HEADWAY_TERMS).config
+
+    def over(trajectory) -> float:
+        """The largest v − v_h (m/s) more than 1 m before d*."""
+        d, v = column(trajectory, "d_stop"), column(trajectory, "v")
+        return float(np.max((v - headway_speed(State(v=v, d_stop=d), config))[d > config.d_star + 1.0]))
+
+    for mine, theirs in zip(runs["with"], runs["without"], strict=True):
+        assert mine.outcome == theirs.outcome == "stopped"
+        assert over(mine) < min(1.0, over(theirs) - 0.4)  # m/s
+        assert time_to_stop(mine) > time_to_stop(theirs) + 1.0  # s
+
+
+def test_the_grid_puts_a_node_on_d_star_so_the_optimum_rests_there():
+    """d* = 2.4 m lies inside a 1 m cell: bilinear interpolation cuts `stop_linear`'s kink there and
+    the optimum comes to rest short of d* (2.66 m); with a node on d* (`PlannerGrid.anchor`) at d*."""
+    from dataclasses import replace
+
+    from irl.reward_config import DEFAULT_REWARD_CONFIG
+
+    config = replace(DEFAULT_REWARD_CONFIG, d_star=2.4)
+    reward = Reward(np.array([1.0, 40.0]), ("stop_linear", "comfort_over_b_c_linear"), config)
+    scenario = Scenario.load(DEFAULT_SCENARIO)
+    assert PlannerGrid().origin(2.4) == pytest.approx(0.4)
+    assert PlannerGrid(anchor=False).origin(2.4) == PlannerGrid().origin(2.0) == 0.0
+    rest = {}
+    with RolloutPool(workers=0) as pool:
+        for anchor in (True, False):
+            policy = plan(reward, GAMMA, scenario, PlannerGrid(anchor=anchor))
+            (trajectory,) = pool.run(policy, [Case(50 / 3.6, seed=0)])
+            rest[anchor] = trajectory.d_final
+    assert rest[True] == pytest.approx(2.4, abs=0.05)
+    assert rest[False] > 2.4 + 0.15  # the cut kink: 2.66 m
