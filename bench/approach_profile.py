@@ -10,9 +10,10 @@ optimum of a braking cost on a alone arrives sooner (`bench/approach_phases.py`)
 
 (1) Per style: the demonstrations' stop distance (median, 5 and 95 % quantiles), the style's
 jmStoplineGap (its preset and `draw.` range, sumo_net/build.py STYLE_PRESETS), and the preset's median
-rest on the training roads' and the unseen roads' fair cases, also with its gap set to the middle of
-the draw. (2) Per style and source: the medians of v (m/s) and of the braking −a (m/s²) at x m before
-the episode's rest, the headway curve's v_h at x (`irl.reward_terms.headway_speed`, b_c and τ from the
+rest on the training roads' and the unseen roads' fair cases, and on the unseen ones the driver with
+every drawn attribute at the middle of its draw (bench/reward_test_roads.py's `--references middle`).
+(2) Per style and source: the medians of v (m/s) and of the braking −a (m/s²) at x m before the
+episode's rest, the headway curve's v_h at x (`irl.reward_terms.headway_speed`, b_c and τ from the
 demonstrations, `irl.demo_constants`) and τ of each source (`irl.demo_constants.stop_headway`).
 
 Writes bench/approach_profile.md.
@@ -34,39 +35,16 @@ sys.path.insert(0, str(ROOT))
 from bench.expert_family import TRAIN_FAMILY  # noqa: E402
 from bench.multi_intent import head_commit  # noqa: E402
 from bench.reward_terms import fair_cases, unseen_cases  # noqa: E402
-from bench.reward_test_roads import STYLES, style_demos  # noqa: E402
+from bench.reward_test_roads import STYLES, style_demos, style_drives  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 MARKS_M = (40.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5)
 """x (m) before the episode's rest where the profile is read."""
-GAP_KEYS = ("jmStoplineGap", "jmStoplineGapMinor")
-"""The stop gap's two keys (sumo_net/build.py STYLE_PRESETS: SUMO reads one by the link's kind)."""
-
-
-def drives(cases: list, style: str, gap: float | None = None) -> list:
-    """The style's preset driver (its gap set to `gap` m when given) on each case."""
-    from apprentice.evaluation.resolve import reference_driver, style_preset
-    from irl.demos.sumo_drivers import ExpertEpisode, run_expert_episode
-    from sumo_net import StopSignEnv
-    from sumo_net.scenario import Scenario
-
-    env, trajectories = StopSignEnv(), []
-    try:
-        for case in cases:
-            scenario = Scenario.load(case.scenario)
-            preset = style_preset(scenario, style)
-            if gap is not None:
-                preset = {**preset, **{key: f"{gap:g}" for key in GAP_KEYS}}
-            driver = reference_driver(scenario, preset)
-            trajectories.append(run_expert_episode(env, ExpertEpisode(case, style, driver)))
-    finally:
-        env.close()
-    return trajectories
 
 
 def rest_row(style: str, good: list, train: list, unseen: list) -> dict:
     """Where the style's drivers rest (m): its demonstrations, its preset on both road sets, and the
-    preset with its gap at the middle of the draw."""
+    driver at the middle of its draws (`style_drives`' "middle")."""
     from sumo_net.build import STYLE_PRESETS
     from sumo_net.metrics import stop_distance
 
@@ -80,9 +58,9 @@ def rest_row(style: str, good: list, train: list, unseen: list) -> dict:
         "demos_q05_q95_m": f"{np.quantile(demos, 0.05):.2f}–{np.quantile(demos, 0.95):.2f}",
         "gap_preset_m": float(preset["jmStoplineGap"]),
         "gap_draw_m": f"{lo:g}–{hi:g}",
-        "preset_train_roads_m": median(drives(train, style)),
-        "preset_unseen_roads_m": median(drives(unseen, style)),
-        "draw_middle_unseen_roads_m": median(drives(unseen, style, 0.5 * (lo + hi))),
+        "preset_train_roads_m": median(style_drives(train, style)),
+        "preset_unseen_roads_m": median(style_drives(unseen, style)),
+        "draw_middle_unseen_roads_m": median(style_drives(unseen, style, "middle")),
     }
 
 
@@ -128,7 +106,10 @@ def main() -> None:
         config = demo_constants(demos, "demos")
         good = demos.select(measured_on(demos.episode_table())).trajectories()
         rests.append(rest_row(style, good, train, unseen))
-        sources = {"demonstrations, training roads": good, "preset, unseen roads": drives(unseen, style)}
+        sources = {
+            "demonstrations, training roads": good,
+            "preset, unseen roads": style_drives(unseen, style),
+        }
         profiles += profile_rows(style, config, sources)
         print(rests[-1], profiles[-2:], flush=True)
     write_report(rests, profiles, args, (len(train), len(unseen)))

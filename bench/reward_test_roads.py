@@ -15,10 +15,15 @@ neighbour distance on every metric.
 
     python bench/reward_test_roads.py [--seeds 0] [--workers 1] [--features stop,comfort,...]
         [--rules stop=1,overspeed_linear=10] [--constants fixed|demos] [--d-step 1.0]
+        [--references preset middle]
 
 `--constants demos` measures each style's b_c, d* and cruise share from its own good demonstrations
 (`irl.demo_constants`); `fixed` (the default) gives every style the normal driver's. `--d-step` is the
-planner's grid spacing in d_stop (m, `agent.planner.PlannerGrid`, default 1 m).
+planner's grid spacing in d_stop (m, `agent.planner.PlannerGrid`, default 1 m). `--references` names
+the style drivers the optimum is compared with (`style_drives`): `preset` (the default, issue 24's), and
+`middle`, every drawn attribute at the middle of its draw, the centre of the drivers the style's
+demonstrations draw (the preset's stop gap is not, for the aggressive and conservative styles:
+bench/approach_profile.md).
 
 Writes bench/reward_test_roads.md and bench/reward_test_roads.csv.
 """
@@ -43,6 +48,8 @@ from bench.reward_terms import optimum_drives, unseen_cases  # noqa: E402
 HERE = Path(__file__).resolve().parent
 STYLES = ("conservative", "normal", "aggressive")
 """The styles, in order of their speed."""
+REFERENCES = ("preset", "middle")
+"""The style's driver the optimum is compared with: its preset, or its draws' middle (`style_drives`)."""
 SHARE = 1.0 / 3.0
 """The largest gap to its own style, as a share of the neighbour distance (issue 24)."""
 
@@ -52,8 +59,24 @@ def parse_rules(text: str) -> dict[str, float]:
     return {k: float(w) for k, w in (p.split("=") for p in text.split(",") if p)}
 
 
-def style_drives(cases: list, style: str) -> list:
-    """SUMO's driver of `style` (each road's car, the style's preset, nothing drawn) on each case."""
+def draw_middle(scenario, style: str) -> dict[str, str]:
+    """Each of the style's `draw.` ranges at its middle: attribute → value (the centre of the drivers
+    its demonstrations draw; the preset is that centre for every attribute but the normal style's
+    only, sumo_net/build.py STYLE_PRESETS: bench/approach_profile.md)."""
+    from irl.demos.sumo_drivers import DRAW_PREFIX, STYLE_PREFIX
+
+    params = scenario.vtype_params.get(STYLE_PREFIX + style, {})
+    middles = {}
+    for key, value in params.items():
+        if key.startswith(DRAW_PREFIX):
+            lo, hi = (float(x) for x in value.split())
+            middles[key[len(DRAW_PREFIX) :]] = f"{0.5 * (lo + hi):.4f}"
+    return middles
+
+
+def style_drives(cases: list, style: str, reference: str = "preset") -> list:
+    """SUMO's driver of `style` (each road's car, nothing drawn) on each case: the style's preset, or
+    with `reference` "middle" every drawn attribute at the middle of its draw (`draw_middle`)."""
     from apprentice.evaluation.resolve import reference_driver, style_preset
     from irl.demos.sumo_drivers import ExpertEpisode, run_expert_episode
     from sumo_net import StopSignEnv
@@ -63,7 +86,10 @@ def style_drives(cases: list, style: str) -> list:
     try:
         for case in cases:
             scenario = Scenario.load(case.scenario)
-            driver = reference_driver(scenario, style_preset(scenario, style))
+            preset = style_preset(scenario, style)
+            if reference == "middle":
+                preset = {**preset, **draw_middle(scenario, style)}
+            driver = reference_driver(scenario, preset)
             trajectories.append(run_expert_episode(env, ExpertEpisode(case, style, driver)))
     finally:
         env.close()
@@ -110,9 +136,9 @@ def per_case(trajectories: list) -> pd.DataFrame:
     return pd.DataFrame([style_values(t) for t in trajectories])
 
 
-def style_rows(optimum: dict, drivers: dict, seed: int) -> list[dict]:
-    """Per style: the optimum's medians, its gaps to its own style's and its neighbour distances, the
-    closest style and whether both targets hold."""
+def style_rows(optimum: dict, drivers: dict, seed: int, reference: str = "preset") -> list[dict]:
+    """Per style: the optimum's medians, its gaps to its own style's drivers (`reference`) and its
+    neighbour distances, the closest style and whether both targets hold."""
     medians = {s: frame.median() for s, frame in drivers.items()}
     spread = np.sqrt(pd.concat([(f - f.median()) ** 2 for f in drivers.values()]).mean())
     rows = []
@@ -125,7 +151,7 @@ def style_rows(optimum: dict, drivers: dict, seed: int) -> list[dict]:
         gap = (mine - own).abs()
         share = gap / neighbour
         rows.append({
-            "seed": seed, "style": style, "weights": frame["weights"],
+            "reference": reference, "seed": seed, "style": style, "weights": frame["weights"],
             "residual": frame["residual"], **frame["constants"],
             **{f"optimum_{k}": v for k, v in mine.items()},
             **{f"own_{k}": v for k, v in own.items()},
@@ -137,10 +163,9 @@ def style_rows(optimum: dict, drivers: dict, seed: int) -> list[dict]:
     return rows
 
 
-def run_seed(seed: int, settings, cases: list, work: Path, pool, grid) -> list[dict]:
+def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, references) -> list[dict]:
     """One seed: each style's reward, its optimum (planned on `grid`) on the cases, against every
-    style's drivers."""
-    drivers = {style: per_case(style_drives(cases, style)) for style in STYLES}
+    style's drivers of each of `references`."""
     optimum = {}
     for style in STYLES:
         reward, residual = style_reward(style, seed, settings, work, pool)
@@ -156,12 +181,15 @@ def run_seed(seed: int, settings, cases: list, work: Path, pool, grid) -> list[d
             "optimum": frame, "weights": weights, "residual": residual, "constants": constants
         }  # fmt: skip
         print(style, weights, frame.median().round(3).to_dict(), flush=True)
-    return style_rows(optimum, drivers, seed)
+    rows = []
+    for reference in references:
+        drivers = {style: per_case(style_drives(cases, style, reference)) for style in STYLES}
+        rows += style_rows(optimum, drivers, seed, reference)
+    return rows
 
 
 def write_report(rows: list[dict], command: str, cases: list, roads: int) -> None:
     from apprentice.report.blocks import markdown_table
-    from sumo_net.metrics import STYLE_METRICS
 
     table = pd.DataFrame(rows)
     table.to_csv(HERE / "reward_test_roads.csv", index=False)
@@ -180,19 +208,28 @@ def write_report(rows: list[dict], command: str, cases: list, roads: int) -> Non
         "≤ 0.33 on every metric); closest: the style whose medians are nearest in pooled "
         "within-style spreads (target: its own).",
         "",
-        markdown_table(table, digits=3),
-        "",
-        f"Closest to its own style: {int(table['closest_holds'].sum())}/{len(table)}; every gap ≤ ⅓ "
-        f"of the neighbour distance: {int(table['gaps_hold'].sum())}/{len(table)}; per metric: "
-        + ", ".join(
-            f"{name} {int((table[f'gap_share_{name}'] <= SHARE).sum())}/{len(table)}"
-            for name in STYLE_METRICS
-        )
-        + ".",
+        "Against `reference`: preset, the style's SUMO preset; middle, its drawn attributes at the "
+        "middle of their draws (the centre of the drivers its demonstrations draw).",
         "",
     ]
+    for reference, part in table.groupby("reference", sort=False):
+        lines += [markdown_table(part, digits=3), "", f"{reference}: " + count_line(part), ""]
     (HERE / "reward_test_roads.md").write_text("\n".join(lines))
     print("\n".join(lines))
+
+
+def count_line(table: pd.DataFrame) -> str:
+    """The rows that meet each target, and each metric's."""
+    from sumo_net.metrics import STYLE_METRICS
+
+    n = len(table)
+    per_metric = ", ".join(
+        f"{name} {int((table[f'gap_share_{name}'] <= SHARE).sum())}/{n}" for name in STYLE_METRICS
+    )
+    return (
+        f"Closest to its own style: {int(table['closest_holds'].sum())}/{n}; every gap ≤ ⅓ of the "
+        f"neighbour distance: {int(table['gaps_hold'].sum())}/{n}; per metric: {per_metric}."
+    )
 
 
 def main() -> None:
@@ -209,6 +246,7 @@ def main() -> None:
     parser.add_argument("--rules", default="", help="term=weight,... (the split); empty: simplex")
     parser.add_argument("--constants", choices=CONSTANTS, default="fixed")
     parser.add_argument("--d-step", type=float, default=PlannerGrid().d_step, help="planner grid (m)")
+    parser.add_argument("--references", nargs="+", choices=REFERENCES, default=["preset"])
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
@@ -219,7 +257,8 @@ def main() -> None:
     rows = []
     with RolloutPool(args.workers) as pool:
         for seed in args.seeds:
-            rows += run_seed(seed, settings, cases, args.work, pool, PlannerGrid(d_step=args.d_step))
+            grid = PlannerGrid(d_step=args.d_step)
+            rows += run_seed(seed, settings, cases, args.work, pool, grid, args.references)
             write_report(rows, command, cases, args.roads)
 
 
