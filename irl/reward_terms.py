@@ -65,8 +65,8 @@ The terms:
   b_c v/(v + b_c τ): near b_c while fast, soft in the last metres, where v_h ≈ (d_stop − d*)/τ creeps
   to rest, as SUMO's drivers do (their braking falls from 1.8 m/s² 10 m before rest to 0.4 at 0.5 m,
   normal style; docs/reward.md#the-approachs-headway). A braking cost on a alone cannot give that
-  shape: its optimum brakes at one level (b_c) and arrives sooner. At τ = 0 it is `stop_demand`'s
-  bound v_stop, unsquared.
+  shape: its optimum brakes at one level (b_c) and arrives sooner. At τ = 0 v_h is `stop_demand`'s
+  bound v_stop (up to v_r), the hinge unsquared.
 
 Jerk is not a term: it needs the acceleration before the previous one, which the state does not hold
 (the env's state has only the last applied a), so it could not be a function of s.
