@@ -119,6 +119,9 @@ KEEP_PER_ROAD = Range(1, 50, "actors", integer=True)
 """Candidate actors per greedy road (`keep = "validation"`): 50 × 12 roads × 72 cases are 43,200 greedy
 episodes, hours."""
 
+KEEP_WITHIN = Range(0, 10_000, "validation cases", integer=True)
+"""How many validation successes below the most a kept actor may have (`keep_within`)."""
+
 VALIDATION_STARTS = Range(1, 100, "starts", integer=True)
 """Validation start speeds per road (`keep = "validation"`)."""
 
@@ -183,6 +186,9 @@ class DDPGConfig:
     """Random starts lie between the departure and this distance (m) before the stop line."""
     max_episodes: int = 300
     """Training episodes at most (the paper's curves end near 200; `make train` must fit in minutes)."""
+    lr_decay_from: float = 1.0
+    """Share of `max_episodes` after which both learning rates fall linearly to 0 at `max_episodes`
+    (`lr_scale`; ours, a polishing phase); 1: constant rates (Table I)."""
     success_streak: int = 20
     """Consecutive greedy checks each start must succeed in for the run to count as solved
     (`agent.ddpg_stop.solved`, `DDPGResult.solved_episode`)."""
@@ -217,6 +223,10 @@ class DDPGConfig:
     """With `keep = "validation"`: the candidate actors per greedy road, its best all-start greedy
     successes by mean greedy return (1 would have kept a worse actor on seed 2 of `make train`'s
     reward: 55 against 59 of 63 validation cases, bench/reward_roads.md)."""
+    keep_within: int = 0
+    """With `keep = "validation"`: the kept actor is the best mean validation return among the candidates
+    within this many validation successes of the most (`agent.ddpg_keep.kept_row`); 0: the most
+    successes, then the best return."""
     validation_starts: int = 6
     """With `keep = "validation"`: start speeds per road of the validation batch, drawn uniformly in
     `validation_speeds` from a seed stream of its own, each capped by
@@ -313,6 +323,7 @@ class DDPGConfig:
             "noise_std": PEDAL_NOISE,
             "noise_floor": PEDAL_NOISE,
             "random_starts": FRACTION,
+            "lr_decay_from": FRACTION,
             "max_episodes": TRAINING_EPISODES,
             "success_streak": TRAINING_EPISODES,
             "checkpoint_every": TRAINING_EPISODES,
@@ -341,6 +352,7 @@ class DDPGConfig:
         if self.keep == "validation" and self.greedy_roads == "every":
             raise InputError('DDPG keep = "validation" needs greedy_roads = "turn"')
         KEEP_PER_ROAD.check("DDPG keep_per_road", self.keep_per_road)
+        KEEP_WITHIN.check("DDPG keep_within", self.keep_within)
         VALIDATION_STARTS.check("DDPG validation_starts", self.validation_starts)
         START_SPEED_MS.check_all("DDPG validation_speeds", self.validation_speeds)
         low, high = self.validation_speeds
@@ -671,6 +683,8 @@ def _run_rounds(
         while not finished(run.log, config):
             check, done = len(run.log) + 1, run.log[-1]["episodes"] if run.log else 0
             episodes = list(range(done + 1, min(done + config.n_envs, config.max_episodes) + 1))
+            if config.lr_decay_from < 1.0:
+                run.learner.set_lr_scale(lr_scale(config, done))
             row = {"episode": check} | training_round(run, egos, layers, config, episodes)
             row |= greedy_batch(egos, float64_layers(layers), settings, check, config.n_envs)
             row["seconds"], clock = time.perf_counter() - clock, time.perf_counter()
@@ -680,6 +694,14 @@ def _run_rounds(
         _save_checkpoint(out / "ddpg.pt", record, run.state_dict())
     finally:
         bar.close()
+
+
+def lr_scale(config: DDPGConfig, done: int) -> float:
+    """The learning rates' factor for a round after `done` training episodes: 1 until
+    f·E (f = `lr_decay_from`, E = `max_episodes`), then (E − done) / ((1 − f) E), falling linearly to 0
+    at E; a function of `done` alone, so a resumed run takes the same rates."""
+    last = config.max_episodes * (1.0 - config.lr_decay_from)
+    return 1.0 if last == 0.0 else min(1.0, (config.max_episodes - done) / last)
 
 
 def _log_row(

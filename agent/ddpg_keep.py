@@ -17,7 +17,8 @@ its road, that drives 64.3 / 31.1 % of the family batch where the 300-episode on
    capped by `sumo_net.trajectory.fair_start_on`, the cap of the evaluation's batches. The egos of
    several candidates share one vector simulation (`agent.greedy.drive_greedy`).
 3. The kept actor has the most validation successes (`sumo_net.trajectory.success`), then the highest
-   mean validation return Σγ^k r_k, then the earlier check (`kept_row`).
+   mean validation return Σγ^k r_k, then the earlier check (`kept_row`); with `keep_within = k > 0`,
+   the highest mean return among the candidates at most k successes below the most.
 
 Training is untouched (the validation runs after it, in a simulation of its own), so the log and the
 stop rule are the greedy rule's, bit for bit. `validation.csv` in the DDPG folder holds a row per
@@ -143,10 +144,14 @@ def validate(
     return runs, (road, speeds)
 
 
-def kept_row(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The candidate kept: the most validation successes, then the best mean return, then the earlier
-    check."""
-    return max(rows, key=lambda r: (r["validation_successes"], r["validation_return"], -r["check"]))
+def kept_row(rows: list[dict[str, Any]], within: int = 0) -> dict[str, Any]:
+    """The candidate kept: of those with at least the most validation successes less `within`
+    (`DDPGConfig.keep_within`), the best mean return, then the earlier check; with `within = 0` the
+    most successes, then the best return."""
+    least = max(r["validation_successes"] for r in rows) - within
+    near = [r for r in rows if r["validation_successes"] >= least]
+    return max(near, key=lambda r: (0 if within else r["validation_successes"],
+                                    r["validation_return"], -r["check"]))  # fmt: skip
 
 
 def keep_by_validation(
@@ -162,7 +167,7 @@ def keep_by_validation(
     actors = [float64_layers(_layers(e["actor"])) for e in entries]
     runs, cases = validate(actors, config, reward)
     rows = [_row(e, r) for e, r in zip(entries, runs, strict=True)]
-    kept = kept_row(rows)
+    kept = kept_row(rows, config.keep_within)
     for row in rows:
         row["kept"] = row is kept
     write_csv(out / "validation.csv", pd.DataFrame(rows, columns=list(VALIDATION_COLUMNS)))

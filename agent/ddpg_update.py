@@ -111,11 +111,21 @@ class Learner:
         self.smoothing = (config.target_noise, config.target_noise_clip)
         self.smoothing_rng = np.random.default_rng([config.seed, SMOOTHING_ENTROPY])
         self.policy_delay, self.updates = config.policy_delay, 0
+        self.base_lr = lr
+        """Each optimiser's learning rate at scale 1 (`set_lr_scale`)."""
         self.fast: FastUpdate | None = None
         if config.update == "fast" and fast_path_works():
             from agent.ddpg_fast import FastUpdate
 
             self.fast = FastUpdate(self)
+
+    def set_lr_scale(self, scale: float) -> None:
+        """Every optimiser's learning rate at `scale` × its configured one (`DDPGConfig.lr_decay_from`'s
+        schedule); the fast path's Adam steps take the new rate too."""
+        for name, rate in self.base_lr.items():
+            getattr(self, f"{name}_opt").param_groups[0]["lr"] = rate * scale
+        if self.fast is not None:
+            self.fast.bind()
 
     def update(self, batch: list[torch.Tensor]) -> float:
         """One update on a minibatch [s (N, 9), a (N, 1), R (N, 1), s′ (N, 9), d (N, 1)]; returns L

@@ -28,6 +28,7 @@ from agent.ddpg import (
     ReplayMemory,
     limits_ahead,
     linear_layers,
+    lr_scale,
     train_ddpg,
     training_start,
 )
@@ -471,3 +472,21 @@ def test_td3_resume_after_kill_matches_uninterrupted(tiny_run, tmp_path, monkeyp
     pd.testing.assert_frame_equal(comparable_log(tmp_path / "cut"), comparable_log(tmp_path / "whole"))
     ddpg_losses = tiny_run[0].log["critic_loss"].iloc[:5].dropna()
     assert not np.allclose(whole.log["critic_loss"].dropna(), ddpg_losses)  # the mends change it
+
+
+def test_learning_rates_decay_linearly_to_zero_and_resume(tiny_run, tmp_path, monkeypatch):
+    decayed = replace(TINY, lr_decay_from=0.5)  # 6 episodes: rates 1 for rounds after 0–3, then 2/3, 1/3
+    assert [lr_scale(decayed, done) for done in range(6)] == [1.0, 1.0, 1.0, 1.0, 2 / 3, 1 / 3]
+    assert {lr_scale(TINY, done) for done in range(6)} == {1.0}
+    assert lr_scale(replace(TINY, lr_decay_from=0.0), 3) == 0.5
+    whole = train_ddpg(decayed, PAPER_REWARD, tmp_path / "whole", progress=False)
+    state = torch.load(tmp_path / "whole" / "ddpg.pt", weights_only=True)["networks"]
+    assert state["actor_opt"]["param_groups"][0]["lr"] == pytest.approx(TINY.actor_lr / 3)
+    assert state["critic_opt"]["param_groups"][0]["lr"] == pytest.approx(TINY.critic_lr / 3)
+    plain = tiny_run[0].log
+    assert whole.log["critic_loss"].iloc[:4].equals(plain["critic_loss"].iloc[:4])  # rates 1 so far
+    assert not np.allclose(whole.log["critic_loss"].iloc[4:], plain["critic_loss"].iloc[4:])
+    killed_then_resumed(decayed, tmp_path / "cut", monkeypatch, at_episode=5)  # checkpoint at 3
+    pd.testing.assert_frame_equal(comparable_log(tmp_path / "cut"), comparable_log(tmp_path / "whole"))
+    with pytest.raises(InputError, match="lr_decay_from"):
+        DDPGConfig(lr_decay_from=1.5)

@@ -161,9 +161,21 @@ def test_a_run_kept_by_validation_saves_that_actor_and_resumes_to_it(two_roads, 
     assert all(np.array_equal(a, b) for a, b in zip(resumed.weights, policy.weights, strict=True))
 
 
+def test_keep_within_ranks_the_near_best_by_return():
+    rows = [{"check": 1, "validation_successes": 56, "validation_return": -0.36},
+            {"check": 2, "validation_successes": 55, "validation_return": -0.34},
+            {"check": 3, "validation_successes": 54, "validation_return": -0.33},
+            {"check": 4, "validation_successes": 55, "validation_return": -0.34}]  # fmt: skip
+    assert keep.kept_row(rows)["check"] == 1  # the most successes first
+    assert keep.kept_row(rows, within=1)["check"] == 2  # the better return, then the earlier check
+    assert keep.kept_row(rows, within=2)["check"] == 3
+    assert keep.kept_row(rows[:1], within=5)["check"] == 1
+
+
 def test_keep_keys_are_checked():
     bad_values = ({"keep": "best"}, {"keep_per_road": 0}, {"validation_starts": 101},
-                  {"validation_speeds": (20.0, 10.0)}, {"validation_speeds": (0.0, 10.0)})  # fmt: skip
+                  {"keep_within": -1}, {"validation_speeds": (20.0, 10.0)},
+                  {"validation_speeds": (0.0, 10.0)})  # fmt: skip
     for bad in bad_values:
         with pytest.raises(InputError, match=next(iter(bad))):
             DDPGConfig(**bad)

@@ -169,3 +169,22 @@ def test_the_smoothing_noise_is_clipped_seeded_and_off_at_zero():
     assert torch.equal(smoothed, twin.smoothed(mean))  # the same seed draws the same ε
     assert not torch.equal(smoothed, learner.smoothed(mean))  # the stream goes on
     assert Learner(DDPGConfig(seed=1)).smoothed(mean) is mean
+
+
+def test_a_scaled_learning_rate_is_the_same_on_both_paths_and_changes_the_step():
+    config = DDPGConfig(seed=6)
+    ours, reference = Learner(config), Learner(replace(config, update="autograd"))
+    unscaled = Learner(config)
+    memory, rng = ReplayMemory.of_noise(300, seed=7), np.random.default_rng(8)
+    for learner in (ours, reference):
+        learner.set_lr_scale(0.25)
+    assert ours.actor_opt.param_groups[0]["lr"] == 0.25 * config.actor_lr
+    assert ours.critic_opt.param_groups[0]["lr"] == 0.25 * config.critic_lr
+    for k in range(20):
+        batch = memory.sample(rng, 64)
+        loss = ours.update(batch)
+        assert loss == reference.update(batch), k
+        unscaled.update(batch)
+    _assert_same_state(ours.state_dict(), reference.state_dict())
+    actor, plain = ours.state_dict()["actor"], unscaled.state_dict()["actor"]
+    assert not all(torch.equal(actor[k], plain[k]) for k in actor)  # the rate reached the step

@@ -97,6 +97,8 @@ CONFIGS = {  # a config's text, the key its error must name
     "DDPG twin critics 1": ("[ddpg]\ntwin_critics = 1", "twin_critics"),
     "an unknown DDPG keep rule": ('[ddpg]\nkeep = "best"', "keep"),
     "no DDPG candidates per road": ("[ddpg]\nkeep_per_road = 0", "keep_per_road"),
+    "a negative DDPG keep margin": ("[ddpg]\nkeep_within = -1", "keep_within"),
+    "DDPG rates decayed from 1.5": ("[ddpg]\nlr_decay_from = 1.5", "lr_decay_from"),
     "1000 DDPG validation starts": ("[ddpg]\nvalidation_starts = 1000", "validation_starts"),
     "DDPG validation speeds reversed": ("[ddpg]\nvalidation_speeds = [25.0, 8.0]", "validation_speeds"),
     "a 1000 m/s DDPG validation start": (
