@@ -150,8 +150,7 @@ def kept_row(rows: list[dict[str, Any]], within: int = 0) -> dict[str, Any]:
     most successes, then the best return."""
     least = max(r["validation_successes"] for r in rows) - within
     near = [r for r in rows if r["validation_successes"] >= least]
-    return max(near, key=lambda r: (0 if within else r["validation_successes"],
-                                    r["validation_return"], -r["check"]))  # fmt: skip
+    return max(near, key=lambda r: (r["validation_return"], -r["check"]))
 
 
 def keep_by_validation(

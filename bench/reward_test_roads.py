@@ -55,23 +55,20 @@ SHARE = 1.0 / 3.0
 
 
 def parse_rules(text: str) -> dict[str, float]:
-    """`--rules` "term=weight,..." as {term: weight} (empty: the simplex)."""
-    return {k: float(w) for k, w in (p.split("=") for p in text.split(",") if p)}
+    """`--rules` "term=weight,..." as {term: weight} (`apprentice irl fit --rules`'s parser; empty: the
+    simplex)."""
+    from apprentice.cli.irl import rule_weights
+
+    return rule_weights(text) if text else {}
 
 
 def draw_middle(scenario, style: str) -> dict[str, str]:
     """Each of the style's `draw.` ranges at its middle: attribute → value (the centre of the drivers
     its demonstrations draw; the preset is that centre for every attribute but the normal style's
     only, sumo_net/build.py STYLE_PRESETS: bench/approach_profile.md)."""
-    from irl.demos.sumo_drivers import DRAW_PREFIX, STYLE_PREFIX
+    from irl.demos.sumo_drivers import draw_ranges
 
-    params = scenario.vtype_params.get(STYLE_PREFIX + style, {})
-    middles = {}
-    for key, value in params.items():
-        if key.startswith(DRAW_PREFIX):
-            lo, hi = (float(x) for x in value.split())
-            middles[key[len(DRAW_PREFIX) :]] = f"{0.5 * (lo + hi):.4f}"
-    return middles
+    return {name: f"{0.5 * (lo + hi):.4f}" for name, (lo, hi) in draw_ranges(scenario, style).items()}
 
 
 def style_drives(cases: list, style: str, reference: str = "preset") -> list:

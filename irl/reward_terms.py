@@ -245,7 +245,7 @@ def stop_demand(s: State, c: RewardConfig) -> Value:
 def headway_speed(s: State, c: RewardConfig) -> Value:
     """v_h = −b_c τ + √((b_c τ + v_r)² + 2 b_c (d_stop − d*)₊) (m/s), τ = `stop_headway` (s), v_r =
     `REST_SPEED`: the speed that brakes along the headway curve to rest (v_r) at d*."""
-    ops = _ops(s.v, s.d_stop)
+    ops = _ops(s.d_stop)
     b_tau = c.comfortable_decel * c.stop_headway
     room = 2.0 * c.comfortable_decel * ops.maximum(0.0, s.d_stop - c.d_star)
     return ops.sqrt((b_tau + REST_SPEED) ** 2 + room) - b_tau

@@ -84,7 +84,7 @@ def styles(scenario: Scenario) -> dict[str, dict[str, str]]:
     }
 
 
-def _ranges(scenario: Scenario, style: str) -> dict[str, tuple[float, float]]:
+def draw_ranges(scenario: Scenario, style: str) -> dict[str, tuple[float, float]]:
     """The preset's per-episode draws: attribute → (lo, hi), from its `draw.*` params."""
     params = scenario.vtype_params.get(STYLE_PREFIX + style, {})
     ranges = {}
@@ -106,7 +106,7 @@ def draw_style(scenario: Scenario, style: str, rng: np.random.Generator) -> dict
         raise KeyError(style)
     return {
         attribute: f"{rng.uniform(lo, hi):.4f}"
-        for attribute, (lo, hi) in sorted(_ranges(scenario, style).items())
+        for attribute, (lo, hi) in sorted(draw_ranges(scenario, style).items())
     }
 
 

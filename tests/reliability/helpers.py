@@ -1,4 +1,4 @@
-"""What the reliability tests share: a CLI run that cannot hang, and the bad-input assertions."""
+"""What the reliability tests share: a run and a wait that cannot hang, and the bad-input assertions."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 from tests.conftest import ROOT
@@ -55,3 +57,12 @@ def assert_bad_input(result: subprocess.CompletedProcess, *names: str) -> str:
 def snapshot(folder: Path) -> dict[str, bytes]:
     """Every file under `folder` (relative path → bytes), to show a failed command changed nothing."""
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def wait_for(condition: Callable[[], bool], process: subprocess.Popen) -> None:
+    """Poll `condition` until it holds; the process ending first, or a hang, fails the test."""
+    deadline = time.monotonic() + HANG_LIMIT_S
+    while not condition():
+        assert process.poll() is None, "the process ended first"
+        assert time.monotonic() < deadline, "hung"
+        time.sleep(0.005)

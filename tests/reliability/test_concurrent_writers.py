@@ -13,7 +13,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from apprentice.evaluation.results import load_metrics
 from sumo_net.family_folder import FAMILY_MARKER, MANIFEST
 from sumo_net.files import remove_partials
 from tests.conftest import ROOT
-from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input
+from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input, wait_for
 
 
 def assert_complete_evaluation(out: Path) -> dict:
@@ -90,7 +89,7 @@ def test_a_second_writer_waits_for_an_evaluate_rather_than_mixing_its_files(
     first = _start(*evaluate, "--policies", "sumo,expert")
     second = None
     try:
-        _wait_for(lambda: not (copy / "evaluation" / "evaluation.json").exists(), first)
+        wait_for(lambda: not (copy / "evaluation" / "evaluation.json").exists(), first)
         first.send_signal(signal.SIGSTOP)  # paused in the middle of its evaluation
         if second_writer == "evaluate":
             second = _start(*evaluate, "--policies", "sumo")
@@ -135,22 +134,13 @@ def test_two_samples_into_one_folder_make_one_family_and_one_refusal(small_famil
     )
 
 
-def _wait_for(condition, process: subprocess.Popen) -> None:
-    """Poll `condition` until it holds; the process ending first, or a hang, fails the test."""
-    deadline = time.monotonic() + HANG_LIMIT_S
-    while not condition():
-        assert process.poll() is None, "the process ended first"
-        assert time.monotonic() < deadline, "hung"
-        time.sleep(0.005)
-
-
 @pytest.mark.slow  # among make test's five longest (pytest --durations): make test-all
 def test_train_leaves_a_running_reports_staging_alone(evaluated_run, tmp_path):
     copy = shutil.copytree(evaluated_run, tmp_path / "run", symlinks=True)
     report = _start("report", "--run", copy)
     staging = lambda: [p for p in copy.glob(".report.*.partial") if p.is_dir()]  # noqa: E731
     try:
-        _wait_for(lambda: bool(staging()), report)
+        wait_for(lambda: bool(staging()), report)
         report.send_signal(signal.SIGSTOP)  # the report paused with its staging folder in the run
         train = apprentice("train", "summary", "--run", copy)
         report.send_signal(signal.SIGCONT)

@@ -20,7 +20,7 @@ from apprentice.evaluation.batch import load_batch
 from sumo_net.ranges import KMH
 from tests.apprentice.test_evaluation import KillsItsWorkerAt50
 from tests.conftest import ROOT
-from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input, snapshot
+from tests.reliability.helpers import HANG_LIMIT_S, apprentice, assert_bad_input, snapshot, wait_for
 from tests.reliability.test_termination import assert_none_left
 
 pytest.importorskip("ray")
@@ -168,9 +168,7 @@ def test_a_signal_mid_map_stops_the_pool_at_once_and_leaves_no_actor(how, tmp_pa
         try:
             actors = [int(pid) for pid in process.stdout.readline().split()]
             assert len(actors) == 2, process.communicate(timeout=HANG_LIMIT_S)
-            begun = time.monotonic()
-            while len(list(tmp_path.iterdir())) < 2 and time.monotonic() - begun < HANG_LIMIT_S:
-                time.sleep(0.1)
+            wait_for(lambda: len(list(tmp_path.iterdir())) >= 2, process)
             time.sleep(0.5)  # from the calls' submission into `ray.wait`
             os.kill(process.pid, how)
             signalled = time.monotonic()

@@ -11,7 +11,7 @@ import pytest
 
 from irl.demos.dataset import DemoError, DemoSet, EpisodeInfo, demo_meta
 from irl.demos.generate import MixedSpec, generate_demos
-from irl.demos.sumo_drivers import _ranges, plan_episodes, plan_mixed
+from irl.demos.sumo_drivers import draw_ranges, plan_episodes, plan_mixed
 from sumo_net import DEFAULT_SCENARIO, Scenario
 from tests.helpers import apprentice_here
 
@@ -26,7 +26,7 @@ def test_each_driver_keeps_one_draw_over_its_episodes():
     for episode in plan:
         by_driver.setdefault(episode.driver_id, []).append(episode)
     assert sorted(by_driver) == sorted(f"5-{n}" for n in range(9))
-    ranges = {style: _ranges(Scenario.load(DEFAULT_SCENARIO), style) for style in STYLES}
+    ranges = {style: draw_ranges(Scenario.load(DEFAULT_SCENARIO), style) for style in STYLES}
     draws = set()
     for episodes in by_driver.values():
         assert len(episodes) == 4 and len({e.style for e in episodes}) == 1
