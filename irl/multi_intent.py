@@ -114,9 +114,9 @@ def rule_grid(q: int, rules: dict[int, float], points: int = GRID_POINTS) -> np.
     style = [c for c in range(q) if c not in rules]
     scales_count = points if len(style) == 1 else int(np.sqrt(points))
     directions = simplex_grid(len(style), points // scales_count) if len(style) > 1 else np.ones((1, 1))
-    scales = np.concatenate([[0.0], np.geomspace(*RULE_SCALES, scales_count)])  # (R,)
-    rows = np.zeros((len(scales) * len(directions), q))
-    rows[:, style] = (scales[:, None, None] * directions[None]).reshape(-1, len(style))
+    scales = np.geomspace(*RULE_SCALES, scales_count)  # (R,)
+    rows = np.zeros((1 + len(scales) * len(directions), q))  # row 0: the rules alone (ρ = 0), once
+    rows[1:, style] = (scales[:, None, None] * directions[None]).reshape(-1, len(style))
     for column, weight in rules.items():
         rows[:, column] = weight
     return rows / rows.sum(axis=1, keepdims=True)
