@@ -12,9 +12,13 @@ optimum of a braking cost on a alone arrives sooner (`bench/approach_phases.py`)
 jmStoplineGap (its preset and `draw.` range, sumo_net/build.py STYLE_PRESETS), and the preset's median
 rest on the training roads' and the unseen roads' fair cases, and on the unseen ones the driver with
 every drawn attribute at the middle of its draw (bench/reward_test_roads.py's `--references middle`).
-(2) Per style and source: the medians of v (m/s) and of the braking −a (m/s²) at x m before the
-episode's rest, the headway curve's v_h at x (`irl.reward_terms.headway_speed`, b_c and τ from the
-demonstrations, `irl.demo_constants`) and τ of each source (`irl.demo_constants.stop_headway`).
+(2) Per style and source (its demonstrations on the training roads; on the unseen roads its preset
+and `DRAWN_PER_CASE` drawn drivers per case, bench/reward_test_roads.py's `drawn`): the medians of v
+(m/s) and of the braking −a (m/s²) at x m before the episode's rest, the headway curve's v_h at x
+(`irl.reward_terms.headway_speed`, b_c and τ from the demonstrations,
+`irl.demo_constants`), and each source's headway: τ at b_c (`irl.demo_constants.stop_headway`), its
+line over the limit (`headway_line`), and the joint least-squares (β, τ) of the curve with its
+deceleration free (`joint_headway`): which of them carries from the training roads to the unseen ones.
 
 Writes bench/approach_profile.md.
 """
@@ -36,10 +40,13 @@ from bench.expert_family import TRAIN_FAMILY  # noqa: E402
 from bench.multi_intent import head_commit  # noqa: E402
 from bench.reward_terms import fair_cases, unseen_cases  # noqa: E402
 from bench.reward_test_roads import STYLES, style_demos, style_drives  # noqa: E402
+from sumo_net.ranges import KMH  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 MARKS_M = (40.0, 20.0, 10.0, 5.0, 2.0, 1.0, 0.5)
 """x (m) before the episode's rest where the profile is read."""
+LINE_AT_MS = 50.0 * KMH
+"""The limit (m/s, 50 km/h) at which `headway_line` reads its τ."""
 
 
 def rest_row(style: str, good: list, train: list, unseen: list) -> dict:
@@ -76,15 +83,61 @@ def profile(trajectory, config) -> np.ndarray:
     return np.stack([v[at], -a[at], v_h], axis=1)
 
 
-def profile_rows(style: str, config, sources: dict) -> list[dict]:
-    """Per source (name → trajectories): the medians of `profile` at each mark, and τ."""
-    from irl.demo_constants import stop_headway
+def joint_headway(trajectory, b_c: float) -> tuple[float, float]:
+    """(β m/s², τ s) of the headway curve with its deceleration free, least squares over the approach's
+    steps (`irl.demo_constants.approach`, from braking ≥ b_c / 2): x = (v² − v_r²)/(2β) + τ (v − v_r),
+    linear in 1/(2β) and τ. IDM's desired gap toward a standing obstacle, s* = s0 + v T + v²/(2√(a b))
+    (Treiber, Hennecke and Helbing 2000), is this curve with β = √(a b) and τ = T, s = x."""
+    from irl.demo_constants import approach
+    from sumo_net.env import REST_SPEED
 
+    x, v = approach(trajectory, b_c)
+    if x.size < 3:
+        return float("nan"), float("nan")
+    columns = np.stack([0.5 * (v * v - REST_SPEED**2), v - REST_SPEED], axis=1)  # (K, 2)
+    (inverse, tau), *_ = np.linalg.lstsq(columns, x, rcond=None)
+    return 1.0 / inverse, float(tau)
+
+
+def headway_line(tau: np.ndarray, limit: np.ndarray) -> tuple[float, float]:
+    """The Theil–Sen line (Theil 1950, Sen 1968) of τ (E,) s over the limit the episode rests under
+    (E,) m/s: its slope, the median over pairs with v_lim,e ≠ v_lim,f of (τ_e − τ_f) / (v_lim,e −
+    v_lim,f) (s per m/s, 0 without two limits), and its τ at `LINE_AT_MS`, median_e (τ_e − slope
+    (v_lim,e − 50 km/h)): robust to the few episodes far from the driver's plan."""
+    i, j = np.triu_indices(tau.size, k=1)
+    apart = np.abs(limit[i] - limit[j]) > 1e-6
+    i, j = i[apart], j[apart]
+    slope = float(np.median((tau[i] - tau[j]) / (limit[i] - limit[j]))) if i.size else 0.0
+    return slope, float(np.median(tau - slope * (limit - LINE_AT_MS)))
+
+
+def headway_columns(trajectories: list, b_c: float) -> dict:
+    """τ at b_c (median), its line over the rest's limit (slope s per m/s, τ at 50 km/h:
+    `headway_line`), and the joint fit's β and τ (medians of `joint_headway`)."""
+    from irl.demo_constants import stop_headway
+    from sumo_net.metrics import column
+
+    tau = np.array([stop_headway(t, b_c) for t in trajectories])
+    limit = np.array([column(t, "v_lim")[-1] for t in trajectories])
+    slope, at_50 = headway_line(tau, limit)
+    beta, joint_tau = np.nanmedian([joint_headway(t, b_c) for t in trajectories], axis=0)
+    return {
+        "tau_s": float(np.median(tau)), "tau_50kmh_s": at_50, "tau_slope_s_per_ms": slope,
+        "joint_beta_ms2": float(beta), "joint_tau_s": float(joint_tau),
+    }  # fmt: skip
+
+
+def profile_rows(style: str, config, sources: dict) -> list[dict]:
+    """Per source (name → trajectories): the medians of `profile` at each mark, and the headway's
+    constants (`headway_columns`)."""
     rows = []
     for source, trajectories in sources.items():
         values = np.median([profile(t, config) for t in trajectories], axis=0)  # (marks, 3)
-        tau = np.median([stop_headway(t, config.comfortable_decel) for t in trajectories])
-        row = {"style": style, "source": source, "tau_s": float(tau)}
+        row = {
+            "style": style,
+            "source": source,
+            **headway_columns(trajectories, config.comfortable_decel),
+        }
         for mark, (v, brake, v_h) in zip(MARKS_M, values, strict=True):
             row[f"x{mark:g}"] = f"{v:.2f} / {brake:.2f} / {v_h:.2f}"
         rows.append(row)
@@ -109,6 +162,7 @@ def main() -> None:
         sources = {
             "demonstrations, training roads": good,
             "preset, unseen roads": style_drives(unseen, style),
+            "drawn, unseen roads": style_drives(unseen, style, "drawn"),
         }
         profiles += profile_rows(style, config, sources)
         print(rests[-1], profiles[-2:], flush=True)
@@ -133,7 +187,10 @@ def write_report(rests: list, profiles: list, args, counts: tuple[int, int]) -> 
         markdown_table(pd.DataFrame(rests), digits=2),
         "",
         "The approach: each cell v / braking / v_h at x m before the episode's rest (medians; v, v_h "
-        "m/s, braking −a m/s²; v_h the headway curve of the style's measured b_c, τ and d*, at d* + x).",
+        "m/s, braking −a m/s²; v_h the headway curve of the style's measured b_c, τ and d*, at d* + x). "
+        "tau_s: τ at the style's b_c, median over the episodes; tau_50kmh_s, "
+        "tau_slope_s_per_ms: its Theil–Sen line over the limit the episode rests under; joint_*: β and "
+        "τ fitted together (medians).",
         "",
         markdown_table(pd.DataFrame(profiles), digits=3),
         "",

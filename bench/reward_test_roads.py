@@ -15,7 +15,7 @@ neighbour distance on every metric.
 
     python bench/reward_test_roads.py [--seeds 0] [--workers 1] [--features stop,comfort,...]
         [--rules stop=1,overspeed_linear=10] [--constants fixed|demos] [--d-step 1.0]
-        [--references preset middle]
+        [--references preset middle drawn]
 
 `--constants demos` measures each style's b_c, d* and cruise share from its own good demonstrations
 (`irl.demo_constants`); `fixed` (the default) gives every style the normal driver's. `--d-step` is the
@@ -23,7 +23,9 @@ planner's grid spacing in d_stop (m, `agent.planner.PlannerGrid`, default 1 m). 
 the style drivers the optimum is compared with (`style_drives`): `preset` (the default, issue 24's), and
 `middle`, every drawn attribute at the middle of its draw, the centre of the drivers the style's
 demonstrations draw (the preset's stop gap is not, for the aggressive and conservative styles:
-bench/approach_profile.md).
+bench/approach_profile.md), and `drawn`, `DRAWN_PER_CASE` drivers per case drawn as the demonstrations
+draw theirs (`irl.demos.sumo_drivers.draw_driver`, from a stream of their own): the style's population,
+on which the target is read (the demonstrations are that population; a preset is one driver of it).
 
 Writes bench/reward_test_roads.md and bench/reward_test_roads.csv.
 """
@@ -48,8 +50,13 @@ from bench.reward_terms import optimum_drives, unseen_cases  # noqa: E402
 HERE = Path(__file__).resolve().parent
 STYLES = ("conservative", "normal", "aggressive")
 """The styles, in order of their speed."""
-REFERENCES = ("preset", "middle")
-"""The style's driver the optimum is compared with: its preset, or its draws' middle (`style_drives`)."""
+REFERENCES = ("preset", "middle", "drawn")
+"""The style's drivers the optimum is compared with: its preset, its draws' middle, or drivers drawn as
+its demonstrations draw them (`style_drives`)."""
+DRAWN_PER_CASE = 20
+"""The `drawn` reference's drivers per case (each its own draw of the style's `draw.` ranges): 500 per
+style on the 25 unseen cases, so that the medians' sampling error (about range / (2 √n) for a uniform
+draw: 0.03 m of the conservative stop gap's 1.5 m) stays below ⅓ of the styles' distances."""
 SHARE = 1.0 / 3.0
 """The largest gap to its own style, as a share of the neighbour distance (issue 24)."""
 
@@ -71,23 +78,35 @@ def draw_middle(scenario, style: str) -> dict[str, str]:
     return {name: f"{0.5 * (lo + hi):.4f}" for name, (lo, hi) in draw_ranges(scenario, style).items()}
 
 
-def style_drives(cases: list, style: str, reference: str = "preset") -> list:
-    """SUMO's driver of `style` (each road's car, nothing drawn) on each case: the style's preset, or
-    with `reference` "middle" every drawn attribute at the middle of its draw (`draw_middle`)."""
+def style_drivers(scenario, style: str, reference: str, rng: np.random.Generator) -> list[dict]:
+    """The vType attributes of `style`'s drivers of one case (each road's car): `preset`, the style's
+    preset; `middle`, every drawn attribute at the middle of its draw (`draw_middle`); `drawn`,
+    `DRAWN_PER_CASE` drivers drawn from `rng` as the demonstrations draw theirs (`draw_driver`)."""
     from apprentice.evaluation.resolve import reference_driver, style_preset
-    from irl.demos.sumo_drivers import ExpertEpisode, run_expert_episode
+    from irl.demos.sumo_drivers import draw_driver
+
+    if reference == "drawn":
+        return [draw_driver(scenario, style, rng) for _ in range(DRAWN_PER_CASE)]
+    preset = style_preset(scenario, style)
+    if reference == "middle":
+        preset = {**preset, **draw_middle(scenario, style)}
+    return [reference_driver(scenario, preset)]
+
+
+def style_drives(cases: list, style: str, reference: str = "preset") -> list:
+    """SUMO's drivers of `style` (`style_drivers`) on each case, case by case. The `drawn` drivers
+    come from the stream `REFERENCE_STREAM` of seed 0, one population for every seed of the bench,
+    none of them a demonstrator (the demonstrations draw from their seed's own stream)."""
+    from irl.demos.sumo_drivers import REFERENCE_STREAM, ExpertEpisode, run_expert_episode
     from sumo_net import StopSignEnv
     from sumo_net.scenario import Scenario
 
+    rng = np.random.default_rng([0, REFERENCE_STREAM, STYLES.index(style)])
     env, trajectories = StopSignEnv(), []
     try:
         for case in cases:
-            scenario = Scenario.load(case.scenario)
-            preset = style_preset(scenario, style)
-            if reference == "middle":
-                preset = {**preset, **draw_middle(scenario, style)}
-            driver = reference_driver(scenario, preset)
-            trajectories.append(run_expert_episode(env, ExpertEpisode(case, style, driver)))
+            for driver in style_drivers(Scenario.load(case.scenario), style, reference, rng):
+                trajectories.append(run_expert_episode(env, ExpertEpisode(case, style, driver)))
     finally:
         env.close()
     return trajectories
@@ -133,25 +152,32 @@ def per_case(trajectories: list) -> pd.DataFrame:
     return pd.DataFrame([style_values(t) for t in trajectories])
 
 
-def style_rows(optimum: dict, drivers: dict, seed: int, reference: str = "preset") -> list[dict]:
+def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: bool) -> list[dict]:
     """Per style: the optimum's medians, its gaps to its own style's drivers (`reference`) and its
-    neighbour distances, the closest style and whether both targets hold."""
-    medians = {s: frame.median() for s, frame in drivers.items()}
+    neighbour distances, the closest style and whether both targets hold. `paired`: each gap and
+    distance the median over the cases of the per-case difference (each style's drivers of a case
+    at their median), not the difference of the medians over the cases (`drivers[s]` (C·n, metrics),
+    n drivers per case, case by case)."""
+    n_cases = len(next(iter(optimum.values()))["optimum"])
+    by_case = {
+        s: f.groupby(np.arange(len(f)) // (len(f) // n_cases)).median() for s, f in drivers.items()
+    }
     spread = np.sqrt(pd.concat([(f - f.median()) ** 2 for f in drivers.values()]).mean())
-    rows = []
+
+    def apart(x: pd.DataFrame, y: pd.DataFrame) -> pd.Series:  # signed, per metric
+        return (x - y).median() if paired else x.median() - y.median()
+
+    ref, rows = by_case if paired else drivers, []
     for style, frame in optimum.items():
-        own = medians[style]
-        mine = frame["optimum"].median()
-        distance = {o: float(np.linalg.norm((mine - medians[o]) / spread)) for o in STYLES}
-        others = [(own - medians[o]).abs() for o in STYLES if o != style]
-        neighbour = pd.concat(others, axis=1).min(axis=1)
-        gap = (mine - own).abs()
-        share = gap / neighbour
+        mine = frame["optimum"].reset_index(drop=True)
+        distance = {o: float(np.linalg.norm(apart(mine, ref[o]) / spread)) for o in STYLES}
+        others = [apart(ref[style], ref[o]).abs() for o in STYLES if o != style]
+        share = apart(mine, ref[style]).abs() / pd.concat(others, axis=1).min(axis=1)
         rows.append({
-            "reference": reference, "seed": seed, "style": style, "weights": frame["weights"],
-            "residual": frame["residual"], **frame["constants"],
-            **{f"optimum_{k}": v for k, v in mine.items()},
-            **{f"own_{k}": v for k, v in own.items()},
+            "reference": reference, "statistic": "paired" if paired else "medians", "seed": seed,
+            "style": style, "weights": frame["weights"], "residual": frame["residual"],
+            **frame["constants"], **{f"optimum_{k}": v for k, v in mine.median().items()},
+            **{f"own_{k}": v for k, v in drivers[style].median().items()},
             **{f"gap_share_{k}": v for k, v in share.items()},
             "closest": min(distance, key=distance.get),
             "closest_holds": min(distance, key=distance.get) == style,
@@ -160,9 +186,9 @@ def style_rows(optimum: dict, drivers: dict, seed: int, reference: str = "preset
     return rows
 
 
-def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, references) -> list[dict]:
+def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, references: dict) -> list[dict]:
     """One seed: each style's reward, its optimum (planned on `grid`) on the cases, against every
-    style's drivers of each of `references`."""
+    style's drivers of each reference (`references`: name → style → (C·n, metrics) `per_case`)."""
     optimum = {}
     for style in STYLES:
         reward, residual = style_reward(style, seed, settings, work, pool)
@@ -179,9 +205,10 @@ def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, reference
         }  # fmt: skip
         print(style, weights, frame.median().round(3).to_dict(), flush=True)
     rows = []
-    for reference in references:
-        drivers = {style: per_case(style_drives(cases, style, reference)) for style in STYLES}
-        rows += style_rows(optimum, drivers, seed, reference)
+    for reference, drivers in references.items():
+        rows += [
+            r for paired in (False, True) for r in style_rows(optimum, drivers, seed, reference, paired)
+        ]
     return rows
 
 
@@ -206,11 +233,20 @@ def write_report(rows: list[dict], command: str, cases: list, roads: int) -> Non
         "within-style spreads (target: its own).",
         "",
         "Against `reference`: preset, the style's SUMO preset; middle, its drawn attributes at the "
-        "middle of their draws (the centre of the drivers its demonstrations draw).",
+        "middle of their draws (the centre of the drivers its demonstrations draw); drawn, "
+        f"{DRAWN_PER_CASE} drivers per case drawn as its demonstrations draw theirs (medians and "
+        "spreads over drivers × cases). The target is read on `drawn`: a style's demonstrations are "
+        "drawn drivers, one draw per episode, so its own style on the unseen cases is that population, "
+        "not one driver of it.",
         "",
     ]
-    for reference, part in table.groupby("reference", sort=False):
-        lines += [markdown_table(part, digits=3), "", f"{reference}: " + count_line(part), ""]
+    for (reference, statistic), part in table.groupby(["reference", "statistic"], sort=False):
+        lines += [
+            markdown_table(part, digits=3),
+            "",
+            f"{reference}, {statistic}: " + count_line(part),
+            "",
+        ]
     (HERE / "reward_test_roads.md").write_text("\n".join(lines))
     print("\n".join(lines))
 
@@ -253,9 +289,13 @@ def main() -> None:
     command = " ".join(["python bench/reward_test_roads.py", *sys.argv[1:]])
     rows = []
     with RolloutPool(args.workers) as pool:
+        references = {  # the drivers draw nothing from the bench's seed: driven once
+            ref: {style: per_case(style_drives(cases, style, ref)) for style in STYLES}
+            for ref in args.references
+        }
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
-            rows += run_seed(seed, settings, cases, args.work, pool, grid, args.references)
+            rows += run_seed(seed, settings, cases, args.work, pool, grid, references)
             write_report(rows, command, cases, args.roads)
 
 

@@ -62,20 +62,30 @@ def measured_constants(
 
 
 def stop_headway(episode: Trajectory, b_c: float) -> float:
-    """τ (s) of one stopped episode: the median over its last braking's steps (a < 0 up to rest, v > 2
-    v_r) of the τ_k whose headway curve at b_c (m/s²) passes through the step (module docstring)."""
+    """τ (s) of one stopped episode: the median over its approach's steps (`approach`) of the τ_k whose
+    headway curve at b_c (m/s²) passes through the step (module docstring); 0 without a step."""
+    x, v = approach(episode, b_c)  # (K,) m, m/s
+    if not x.size:
+        return 0.0
+    tau = (2.0 * b_c * x + REST_SPEED**2 - v * v) / (2.0 * b_c * (v - REST_SPEED))
+    return float(np.median(tau))
+
+
+def approach(episode: Trajectory, b_c: float) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) x (m before the rest) and (K,) v (m/s) of the steps of an episode's approach to the stop:
+    its last braking (a < 0 up to rest) from the last onset of a braking ≥ b_c / 2 (m/s²), v > 2 v_r.
+    The last onset, not the first: a start above the limit brakes to it at once, and an IDM driver may
+    then ease off the speed without a ≥ 0 all the way to the stop (with the first onset, 5 of normal
+    seed 0's 9 good episodes on its one-limit 60 km/h road measured τ = 5.2–5.7 s)."""
     d, v, a = (column(episode, name) for name in ("d_stop", "v", "a"))
     braking = np.flatnonzero(a >= 0.0)
     start = braking[-1] + 1 if braking.size else 0  # the first step of the last braking
-    firm = np.flatnonzero(-a[start:] >= 0.5 * b_c)
-    start += firm[0] if firm.size else 0  # from where it first brakes at b_c / 2 or more
+    firm = -a[start:] >= 0.5 * b_c
+    onsets = np.flatnonzero(firm & ~np.r_[False, firm[:-1]])
+    start += onsets[-1] if onsets.size else 0  # from its last onset of braking at b_c / 2 or more
     x, v = d[start:] - d[-1], v[start:]
     keep = v > 2.0 * REST_SPEED
-    if not keep.any():
-        return 0.0
-    x, v = x[keep], v[keep]  # (K,) m, m/s
-    tau = (2.0 * b_c * x + REST_SPEED**2 - v * v) / (2.0 * b_c * (v - REST_SPEED))
-    return float(np.median(tau))
+    return x[keep], v[keep]
 
 
 def episode_constants(episodes: Sequence[Trajectory]) -> np.ndarray:

@@ -54,6 +54,9 @@ ROAD_STREAM = 1
 """The random stream (after the seed) that spreads a plan's episodes over its roads."""
 MIXED_STREAM = 2
 """The random stream (after the seed) of a mixed plan's drivers and episodes."""
+REFERENCE_STREAM = 3
+"""The random stream (after the seed) of the drivers drawn to drive a benchmark's cases as a style's
+population (bench/reward_test_roads.py's `drawn` reference), apart from every demonstration's draws."""
 SPEED_MODE_IGNORE_STOP = 23
 """libsumo speed mode 31 without bit 3 (right of way at intersections): the driver runs the stop."""
 

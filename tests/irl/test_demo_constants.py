@@ -71,6 +71,23 @@ def test_the_headway_is_the_tau_of_the_curve_the_approach_follows():
         assert stop_headway(episode, c.comfortable_decel) == pytest.approx(tau, abs=1e-9)
 
 
+def test_the_headway_is_read_from_the_last_onset_of_firm_braking():
+    """A start above the limit brakes to it at once (firm), then eases off without a ≥ 0 to the stop's
+    approach on the curve at τ = 0.7 s: τ is the approach's, not that of the whole 400 m."""
+    from irl.demo_constants import stop_headway
+    from irl.reward_terms import headway_speed
+
+    c = replace(DEFAULT_REWARD_CONFIG, comfortable_decel=3.0, d_star=0.0, stop_headway=0.7)
+    x = np.concatenate([np.linspace(400.0, 60.0, 120), np.geomspace(40.0, 0.02, 80), [0.0]])
+    v_h, ease = headway_speed(State(d_stop=x), c), 15.0 - 1e-3 * (400.0 - x)  # (201,) m/s
+    v = np.minimum(v_h, ease)
+    v[:3], v[-1] = (19.0, 17.0, 15.0), 0.05  # from a start above the limit
+    a = np.where(v_h < ease, -3.0 * v / (v + 3.0 * 0.7), -0.05)  # the curve's a = b_c v/(v + b_c τ)
+    a[:3] = -2.5  # braking firmly to the limit, then easing off: a < 0 all along
+    episode = {"d_stop": x, "v": v, "a": a}
+    assert stop_headway(episode, c.comfortable_decel) == pytest.approx(0.7, abs=1e-9)
+
+
 def test_bad_constants_are_refused():
     with pytest.raises(InputError, match="constants must be one of fixed, demos, got 'median'"):
         GirlSettings(constants="median")
