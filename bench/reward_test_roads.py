@@ -239,6 +239,11 @@ def write_report(rows: list[dict], command: str, cases: list, roads: int) -> Non
         "drawn drivers, one draw per episode, so its own style on the unseen cases is that population, "
         "not one driver of it.",
         "",
+        "`statistic`: medians, the gaps and distances between the medians over the cases; paired, the "
+        "median over the cases of the per-case difference (each style's drivers of a case at their "
+        "median), so that roads of different lengths are not mixed (the cases' times to stop run from "
+        "50 to 79 s). The target is read on `drawn`, paired.",
+        "",
     ]
     for (reference, statistic), part in table.groupby(["reference", "statistic"], sort=False):
         lines += [

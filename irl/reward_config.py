@@ -61,7 +61,7 @@ class RewardConfig:
     v_h = −b_c τ + √((b_c τ + v_r)² + 2 b_c (d_stop − d*)₊) from which the car brakes softly to rest at
     d* (on it a = b_c v/(v + b_c τ): b_c while fast, the last creep v ≈ (d_stop − d*)/τ). 0.9 s: SUMO's
     normal driver's as `[girl] constants = "demos"` measures it (`irl.demo_constants.stop_headway`,
-    0.85–0.88 s on its training demonstrations of bench/reward_test_roads.py, seeds 0–2), not its IDM
+    0.83–0.86 s on its training demonstrations of bench/reward_test_roads.py, seeds 0–2), not its IDM
     `tau` 1.2 s (IDM's T is a headway to a car ahead; toward the stop line it shapes the creep)."""
 
     def __post_init__(self) -> None:
