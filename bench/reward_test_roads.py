@@ -2,7 +2,8 @@
 own style's driving, and how far from it?
 
 For each style (normal, aggressive, conservative) and seed: 150 SUMO demonstrations of that style (30
-bad, 25–70 km/h) on the 12 training roads of configs/family.toml → the MLP θ_E on the good ones →
+bad, 25–70 km/h; `--episodes`: another number, a fifth bad) on the 12 training roads of
+configs/family.toml → the MLP θ_E on the good ones →
 GIRL (demos, the simplex or a split) on a feature set → the exact optimum (`agent.planner.plan`, γ
 0.995) of the recovered ω on the unseen roads of `bench/reward_terms.py` (6 roads of
 configs/families/unseen.toml, seed 2; 25 fair starts of 30–90 km/h). SUMO's driver of each style
@@ -11,7 +12,10 @@ over the cases; a style's neighbour distance on a metric is the smallest |median
 its drivers and another style's. The target (issue 24): the optimum closest to its own style (the
 distance over the metrics in units of the pooled within-style spread, the standard deviation of the
 per-case values about each style's median, pooled), and its gap to its own style ≤ ⅓ of the
-neighbour distance on every metric.
+neighbour distance on every metric. Each row is reported twice: `medians`, the differences of the
+medians over the cases, and `paired`, the median over the cases of the per-case differences (each
+style's drivers of a case at their median), which does not mix roads of different lengths; the
+target is read on `drawn`, paired.
 
     python bench/reward_test_roads.py [--seeds 0] [--workers 1] [--features stop,comfort,...]
         [--rules stop=1,overspeed_linear=10] [--constants fixed|demos] [--d-step 1.0]
@@ -20,12 +24,13 @@ neighbour distance on every metric.
 `--constants demos` measures each style's b_c, d* and cruise share from its own good demonstrations
 (`irl.demo_constants`); `fixed` (the default) gives every style the normal driver's. `--d-step` is the
 planner's grid spacing in d_stop (m, `agent.planner.PlannerGrid`, default 1 m). `--references` names
-the style drivers the optimum is compared with (`style_drives`): `preset` (the default, issue 24's), and
-`middle`, every drawn attribute at the middle of its draw, the centre of the drivers the style's
-demonstrations draw (the preset's stop gap is not, for the aggressive and conservative styles:
-bench/approach_profile.md), and `drawn`, `DRAWN_PER_CASE` drivers per case drawn as the demonstrations
-draw theirs (`irl.demos.sumo_drivers.draw_driver`, from a stream of their own): the style's population,
-on which the target is read (the demonstrations are that population; a preset is one driver of it).
+the style drivers the optimum is compared with (`style_drives`, default all three): `preset`, the
+style's SUMO preset, `middle`, every drawn attribute at the middle of its draw, the centre of the
+drivers the style's demonstrations draw (the preset's stop gap is not, for the aggressive and
+conservative styles: bench/approach_profile.md), and `drawn`, `DRAWN_PER_CASE` drivers per case
+drawn as the demonstrations draw theirs (`irl.demos.sumo_drivers.draw_driver`, from a stream of
+their own): the style's population, on which the target is read (the demonstrations are that
+population; a preset is one driver of it).
 
 Writes bench/reward_test_roads.md and bench/reward_test_roads.csv.
 """
@@ -57,6 +62,8 @@ DRAWN_PER_CASE = 20
 """The `drawn` reference's drivers per case (each its own draw of the style's `draw.` ranges): 500 per
 style on the 25 unseen cases, so that the medians' sampling error (about range / (2 √n) for a uniform
 draw: 0.03 m of the conservative stop gap's 1.5 m) stays below ⅓ of the styles' distances."""
+DEMOS = 150
+"""Demonstrations per style and seed (the paper's 150, a fifth of them bad; `--episodes`)."""
 SHARE = 1.0 / 3.0
 """The largest gap to its own style, as a share of the neighbour distance (issue 24)."""
 
@@ -112,22 +119,25 @@ def style_drives(cases: list, style: str, reference: str = "preset") -> list:
     return trajectories
 
 
-def style_demos(style: str, seed: int, work: Path):
-    """`style`'s 150 SUMO demonstrations (30 bad, 25–70 km/h) on the training roads, made once in
-    `work` (demos_<style>_<seed>.csv) and loaded."""
+def style_demos(style: str, seed: int, work: Path, episodes: int = DEMOS):
+    """`style`'s `episodes` SUMO demonstrations (a fifth bad, 25–70 km/h) on the training roads, made
+    once in `work` (demos_<style>_<seed>.csv; demos_<style>_<seed>_<episodes>.csv if not 150) and
+    loaded."""
     from apprentice.config import scenario_folders
     from irl.demos.dataset import DemoSet
     from irl.demos.generate import DemoSpec, generate_demos
 
-    path = work / f"demos_{style}_{seed}.csv"
+    path = work / (
+        f"demos_{style}_{seed}.csv" if episodes == DEMOS else f"demos_{style}_{seed}_{episodes}.csv"
+    )
     if not path.is_file():
         roads = [str(f) for f in scenario_folders(TRAIN_FAMILY, workers=1)]
-        spec = DemoSpec(style, 150, 30, (25.0, 70.0), seed, roads)
+        spec = DemoSpec(style, episodes, episodes // 5, (25.0, 70.0), seed, roads)
         generate_demos(spec, 1, path, ["bench/reward_test_roads.py"])
     return DemoSet.load(path)
 
 
-def style_reward(style: str, seed: int, settings, work: Path, pool) -> tuple:
+def style_reward(style: str, seed: int, settings, work: Path, pool, episodes: int = DEMOS) -> tuple:
     """GIRL's reward from `style`'s demonstrations on the training roads (its constants by
     `settings.constants`), and its scale-free residual."""
     from irl.demo_constants import demo_constants
@@ -137,7 +147,7 @@ def style_reward(style: str, seed: int, settings, work: Path, pool) -> tuple:
     from irl.reward import Reward
     from irl.reward_fit import fit_girl
 
-    demos = style_demos(style, seed, work)
+    demos = style_demos(style, seed, work, episodes)
     expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp")).policy
     config = demo_constants(demos, settings.constants)
     inputs = girl_inputs(demos, expert, settings.features, "demos", config, pool=pool, seed=seed)
@@ -186,12 +196,15 @@ def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: 
     return rows
 
 
-def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, references: dict) -> list[dict]:
-    """One seed: each style's reward, its optimum (planned on `grid`) on the cases, against every
-    style's drivers of each reference (`references`: name → style → (C·n, metrics) `per_case`)."""
+def run_seed(
+    seed: int, settings, cases: list, work: Path, pool, grid, references: dict, episodes: int = DEMOS
+) -> list[dict]:
+    """One seed: each style's reward from its `episodes` demonstrations, its optimum (planned on
+    `grid`) on the cases, against every style's drivers of each reference (`references`: name →
+    style → (C·n, metrics) `per_case`)."""
     optimum = {}
     for style in STYLES:
-        reward, residual = style_reward(style, seed, settings, work, pool)
+        reward, residual = style_reward(style, seed, settings, work, pool, episodes)
         frame = per_case(optimum_drives(reward, cases, pool, grid))
         weights = " · ".join(f"{t} {w:.3f}" for t, w in zip(reward.terms, reward.weights, strict=True))
         c = reward.config
@@ -212,7 +225,7 @@ def run_seed(seed: int, settings, cases: list, work: Path, pool, grid, reference
     return rows
 
 
-def write_report(rows: list[dict], command: str, cases: list, roads: int) -> None:
+def write_report(rows: list[dict], command: str, cases: list, roads: int, episodes: int = DEMOS) -> None:
     from apprentice.report.blocks import markdown_table
 
     table = pd.DataFrame(rows)
@@ -223,7 +236,8 @@ def write_report(rows: list[dict], command: str, cases: list, roads: int) -> Non
         "# The test of a recovered reward per style, on roads",
         "",
         f"`{command}` (commit {commit}, {time.strftime('%Y-%m-%d')}, 2 cores shared with other "
-        f"work). Each style's GIRL ω from its own 150 SUMO demonstrations on the 12 training roads; "
+        f"work). Each style's GIRL ω from its own {episodes} SUMO demonstrations on the 12 training "
+        "roads; "
         f"its exact optimum and every style's SUMO driver on {len(cases)} unseen cases "
         f"({roads} roads of configs/families/unseen.toml, seed 2, fair starts of 30–90 km/h). "
         "Medians over the cases. b_c_ms2, d_star_m, cruise_share: the reward's constants (--constants "
@@ -284,8 +298,9 @@ def main() -> None:
     parser.add_argument("--rules", default="", help="term=weight,... (the split); empty: simplex")
     parser.add_argument("--constants", choices=CONSTANTS, default="fixed")
     parser.add_argument("--d-step", type=float, default=PlannerGrid().d_step, help="planner grid (m)")
-    parser.add_argument("--references", nargs="+", choices=REFERENCES, default=["preset"])
+    parser.add_argument("--references", nargs="+", choices=REFERENCES, default=list(REFERENCES))
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
+    parser.add_argument("--episodes", type=int, default=DEMOS, help="demonstrations per style")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     settings = GirlSettings(args.features.split(","), "demos", rules=parse_rules(args.rules),
@@ -300,8 +315,8 @@ def main() -> None:
         }
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
-            rows += run_seed(seed, settings, cases, args.work, pool, grid, references)
-            write_report(rows, command, cases, args.roads)
+            rows += run_seed(seed, settings, cases, args.work, pool, grid, references, args.episodes)
+            write_report(rows, command, cases, args.roads, args.episodes)
 
 
 if __name__ == "__main__":
