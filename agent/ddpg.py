@@ -60,7 +60,7 @@ import torch
 from torch import nn
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers
-from agent.ddpg_keep import KEEP_RULES, Candidates, keep_by_validation
+from agent.ddpg_keep import KEEP_RULES, ActorAverage, Candidates, keep_by_validation
 from agent.ddpg_stop import best_episode, finished, solved_check, stop_reason
 from agent.ddpg_update import UPDATES, Learner
 from agent.ddpg_vector import training_round
@@ -121,6 +121,10 @@ episodes, hours."""
 
 KEEP_WITHIN = Range(0, 10_000, "validation cases", integer=True)
 """How many validation successes below the most a kept actor may have (`keep_within`)."""
+
+AVERAGE_FACTOR = Range(0.0, 1.0, open_low=True, open_high=True)
+"""β of an average of the actor's weights (`actor_averages`): 1 would never leave the untrained actor,
+0 is the actor itself."""
 
 VALIDATION_STARTS = Range(1, 100, "starts", integer=True)
 """Validation start speeds per road (`keep = "validation"`)."""
@@ -227,6 +231,11 @@ class DDPGConfig:
     """With `keep = "validation"`: the kept actor is the best mean validation return among the candidates
     within this many validation successes of the most (`agent.ddpg_keep.kept_row`); 0: the most
     successes, then the best return."""
+    actor_averages: tuple[float, ...] = ()
+    """With `keep = "validation"`: factors β of exponential moving averages of the actor's weights over
+    the updates (`agent.ddpg_keep.ActorAverage`); each candidate's average at its check, and the last
+    actor's at the end, join the candidates, one per β. Empty: none (training is the same either
+    way)."""
     validation_starts: int = 6
     """With `keep = "validation"`: start speeds per road of the validation batch, drawn uniformly in
     `validation_speeds` from a seed stream of its own, each capped by
@@ -279,6 +288,7 @@ class DDPGConfig:
         object.__setattr__(self, "start_speeds", tuple(float(v) for v in self.start_speeds))
         object.__setattr__(self, "greedy_speeds", tuple(float(v) for v in self.greedy_speeds))
         object.__setattr__(self, "validation_speeds", tuple(float(v) for v in self.validation_speeds))
+        object.__setattr__(self, "actor_averages", tuple(self.actor_averages))
         if isinstance(self.scenario, str | Path):
             object.__setattr__(self, "scenario", str(self.scenario))
         elif self.scenario is not None:
@@ -354,6 +364,9 @@ class DDPGConfig:
         KEEP_PER_ROAD.check("DDPG keep_per_road", self.keep_per_road)
         KEEP_WITHIN.check("DDPG keep_within", self.keep_within)
         VALIDATION_STARTS.check("DDPG validation_starts", self.validation_starts)
+        AVERAGE_FACTOR.check_all("DDPG actor_averages", self.actor_averages)
+        if self.actor_averages and self.keep != "validation":
+            raise InputError('DDPG actor_averages needs keep = "validation"')
         START_SPEED_MS.check_all("DDPG validation_speeds", self.validation_speeds)
         low, high = self.validation_speeds
         if low > high:
@@ -569,6 +582,9 @@ class TrainingState:
         """Whether checks short of a success everywhere may be kept (`best_episode`)."""
         self.candidates = Candidates(config.keep_per_road) if config.keep == "validation" else None
         """With `keep = "validation"`: each road's best checks' actors (`agent.ddpg_keep`)."""
+        self.averages = tuple(ActorAverage(b, self.learner.actor) for b in config.actor_averages)
+        """The averages of the actor's weights (`DDPGConfig.actor_averages`), stepped after each
+        update (`agent.ddpg_vector.training_round`)."""
 
     def keep_if_best(self, row: dict[str, Any]) -> None:
         """Keep the actor's weights (those the greedy run of `row`, the last logged, used) if it
@@ -576,7 +592,7 @@ class TrainingState:
         if row["episode"] == best_episode(self.log, self.partial):
             self.best_actor = copy.deepcopy(self.learner.actor.state_dict())
         if self.candidates is not None:
-            self.candidates.offer(row, self.learner.actor)
+            self.candidates.offer(row, self.learner.actor, self.averages)
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -587,7 +603,7 @@ class TrainingState:
             "log": self.log,
             "best_actor": self.best_actor,
             "candidates": None if self.candidates is None else self.candidates.state_dict(),
-        }
+        } | ({"averages": [a.state_dict() for a in self.averages]} if self.averages else {})
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.learner.load_state_dict(state["networks"])
@@ -599,6 +615,8 @@ class TrainingState:
         self.best_actor = state["best_actor"]
         if self.candidates is not None:
             self.candidates.load_state_dict(state["candidates"])
+        for average, saved in zip(self.averages, state.get("averages", []), strict=True):
+            average.load_state_dict(saved)
 
 
 def train_ddpg(
@@ -649,7 +667,8 @@ def _result(
     episodes = run.log[-1]["episodes"] if run.log else 0
     kept = {"policy_episode": best}
     if run.candidates is not None:
-        last = {"check": len(run.log), "actor": copy.deepcopy(run.learner.actor.state_dict())}
+        last = {"check": len(run.log), "actor": copy.deepcopy(run.learner.actor.state_dict()),
+                "averages": [average.actor() for average in run.averages]}  # fmt: skip
         chosen = keep_by_validation(run.candidates, last, config, reward, out)
         run.best_actor, kept["policy_episode"] = chosen["actor"], chosen["check"]
         kept["validation_seconds"] = chosen["seconds"]

@@ -20,9 +20,14 @@ its road, that drives 64.3 / 31.1 % of the family batch where the 300-episode on
    mean validation return Σγ^k r_k, then the earlier check (`kept_row`); with `keep_within = k > 0`,
    the highest mean return among the candidates at most k successes below the most.
 
-Training is untouched (the validation runs after it, in a simulation of its own), so the log and the
-stop rule are the greedy rule's, bit for bit. `validation.csv` in the DDPG folder holds a row per
-candidate, `validation_cases.csv` the cases.
+With `actor_averages` (β, …), each candidate brings beside it the exponential moving average of the
+actor's weights at its check (`ActorAverage`, one per β), and the last actor its average at the end:
+averaged iterates (Polyak and Juditsky 1992) jitter less from update to update than the last one.
+They are validated and ranked as the others.
+
+Training is untouched (the validation runs after it, in a simulation of its own; the averages only
+read the actor), so the log and the stop rule are the greedy rule's, bit for bit. `validation.csv` in
+the DDPG folder holds a row per candidate, `validation_cases.csv` the cases.
 """
 
 from __future__ import annotations
@@ -57,10 +62,43 @@ VALIDATION_COLUMNS = (
     "validation_return", "validation_success", "kept",
 )  # fmt: skip
 """`validation.csv`, a row per candidate: its check (log row; the last for the last actor), `source`
-(`road best` or `last`), the check's greedy road and mean greedy return (−1 and NaN for the last
-actor unless it is a road's best), its successes of the
-validation's cases, their mean return Σγ^k r_k, each case's "S"/"F" (`validation_cases.csv`'s order),
-and whether it is the kept actor."""
+(`road best` or `last`; `road best, average β` or `last, average β` for `ActorAverage`'s), the
+check's greedy road and mean greedy return (−1 and NaN for the last actor unless it is a road's
+best), its successes of the validation's cases, their mean return Σγ^k r_k, each case's "S"/"F"
+(`validation_cases.csv`'s order), and whether it is the kept actor."""
+
+
+class ActorAverage:
+    """An exponential moving average θ̄ of the actor's weights θ, updated after each DDPG update:
+    θ̄ ← β_k θ̄ + (1 − β_k) θ, β_k = min(β, (1 + k) / (10 + k)) after the k-th update (the warm-up of
+    TensorFlow's ExponentialMovingAverage with num_updates: early on the average spans about the last
+    k / 9 updates rather than the untrained actor; β = 0.999 spans 1,000 updates, about 3 of
+    configs/family_rules.toml's training episodes, once k > 9,000)."""
+
+    def __init__(self, beta: float, actor: torch.nn.Module) -> None:
+        self.beta, self.updates = beta, 0
+        self.names = [name for name, _ in actor.named_parameters()]
+        self.online = [p.detach() for p in actor.parameters()]
+        """The actor's parameters, which its optimiser steps in place."""
+        self.weights = [p.clone() for p in self.online]
+
+    def step(self) -> None:
+        """Move θ̄ towards the actor's θ after one update."""
+        self.updates += 1
+        beta = min(self.beta, (1.0 + self.updates) / (10.0 + self.updates))
+        torch._foreach_lerp_(self.weights, self.online, 1.0 - beta)
+
+    def actor(self) -> dict[str, torch.Tensor]:
+        """θ̄ as a copy of the actor's state dict."""
+        return {name: w.clone() for name, w in zip(self.names, self.weights, strict=True)}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"updates": self.updates, "weights": [w.clone() for w in self.weights]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.updates = int(state["updates"])
+        for mine, saved in zip(self.weights, state["weights"], strict=True):
+            mine.copy_(saved)
 
 
 class Candidates:
@@ -71,9 +109,11 @@ class Candidates:
         self.by_road: dict[int, list[dict[str, Any]]] = {}
         """Road → its best checks, best first: {"check", "road", "greedy_return", "actor"}."""
 
-    def offer(self, row: dict[str, Any], actor: torch.nn.Module) -> None:
-        """Keep the actor of the log row `row` (the greedy run that used it) if it succeeded from every
-        start and is among its road's `per_road` best."""
+    def offer(
+        self, row: dict[str, Any], actor: torch.nn.Module, averages: tuple[ActorAverage, ...] = ()
+    ) -> None:
+        """Keep the actor of the log row `row` (the greedy run that used it), with the `averages` at
+        its check, if it succeeded from every start and is among its road's `per_road` best."""
         if not row["greedy_success"]:
             return
         best = self.by_road.setdefault(int(row["greedy_road"]), [])
@@ -81,7 +121,8 @@ class Candidates:
             return
         entry = {"check": int(row["episode"]), "road": int(row["greedy_road"]),
                  "greedy_return": float(row["greedy_return"]),
-                 "actor": copy.deepcopy(actor.state_dict())}  # fmt: skip
+                 "actor": copy.deepcopy(actor.state_dict()),
+                 "averages": [average.actor() for average in averages]}  # fmt: skip
         best.append(entry)
         best.sort(key=lambda e: (-e["greedy_return"], e["check"]))
         del best[self.per_road :]
@@ -156,13 +197,14 @@ def kept_row(rows: list[dict[str, Any]], within: int = 0) -> dict[str, Any]:
 def keep_by_validation(
     candidates: Candidates, last: dict[str, Any], config: DDPGConfig, reward: Reward, out: Path
 ) -> dict[str, Any]:
-    """Validate the candidates and the last actor (`last`: {"check", "actor"}), write
-    `validation.csv` and `validation_cases.csv` into `out`; the kept row, with its "actor" weights
-    and the validation's wall time (s, "seconds")."""
+    """Validate the candidates and the last actor (`last`: {"check", "actor", "averages"}) and
+    their averages (`ActorAverage`), write `validation.csv` and `validation_cases.csv` into `out`; the
+    kept row, with its "actor" weights and the validation's wall time (s, "seconds")."""
     clock = time.perf_counter()
     entries = [{**e, "source": "road best"} for e in candidates.entries()]
     if all(e["check"] != last["check"] for e in entries):
         entries.append({**last, "road": -1, "greedy_return": float("nan"), "source": "last"})
+    entries = [averaged for entry in entries for averaged in _with_averages(entry, config)]
     actors = [float64_layers(_layers(e["actor"])) for e in entries]
     runs, cases = validate(actors, config, reward)
     rows = [_row(e, r) for e, r in zip(entries, runs, strict=True)]
@@ -174,6 +216,14 @@ def keep_by_validation(
     write_csv(out / "validation_cases.csv", pd.DataFrame(pairs, columns=["road", "speed"]))
     actor = entries[rows.index(kept)]["actor"]
     return {**kept, "actor": actor, "seconds": time.perf_counter() - clock}
+
+
+def _with_averages(entry: dict[str, Any], config: DDPGConfig) -> list[dict[str, Any]]:
+    """A candidate, then its averaged actors, one per `DDPGConfig.actor_averages` β."""
+    pairs = zip(config.actor_averages, entry.get("averages", []), strict=True)
+    averaged = [{**entry, "actor": actor, "source": f"{entry['source']}, average {beta:g}"}
+                for beta, actor in pairs]  # fmt: skip
+    return [entry, *averaged]
 
 
 def _row(entry: dict[str, Any], runs: list[dict[str, Any]]) -> dict[str, Any]:

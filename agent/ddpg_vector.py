@@ -113,6 +113,8 @@ def training_round(
             for _ in range(updates):
                 losses.append(run.learner.update(run.memory.sample(run.batch_rng, config.batch_size)))
                 run.noise.decay_step()
+                for average in run.averages:
+                    average.step()
             since_update = 0
     first = ego[0]
     return {

@@ -14,7 +14,7 @@ import torch
 
 import agent.ddpg_keep as keep
 from agent.ddpg import DDPGConfig, DDPGPolicy, Learner, linear_layers, train_ddpg
-from agent.ddpg_keep import Candidates, keep_by_validation, validation_cases
+from agent.ddpg_keep import ActorAverage, Candidates, keep_by_validation, validation_cases
 from agent.greedy import drive_greedy, episode_seed, float64_layers, rewarded_egos
 from irl.reward import Reward
 from irl.reward_features import PAPER_WEIGHTS
@@ -161,6 +161,50 @@ def test_a_run_kept_by_validation_saves_that_actor_and_resumes_to_it(two_roads, 
     assert all(np.array_equal(a, b) for a, b in zip(resumed.weights, policy.weights, strict=True))
 
 
+def test_the_actor_average_is_the_warmed_up_exponential_average_and_survives_a_checkpoint():
+    config = DDPGConfig(seed=1)
+    actor = idm_actor(config, 0.0)
+    average = ActorAverage(0.5, actor)
+    first = actor[0].weight.detach().clone()  # zero but for the IDM rows' gain 0
+    expected = first.clone()
+    for k, gain in enumerate((1.0, 2.0, 4.0), start=1):  # β_k = 2/11, 3/12, 4/13 (the warm-up's)
+        with torch.no_grad():
+            actor[0].weight.copy_(idm_actor(config, gain)[0].weight)  # the optimiser's in-place step
+        average.step()
+        beta = min(0.5, (1 + k) / (10 + k))
+        expected = beta * expected + (1 - beta) * actor[0].weight.detach()
+    torch.testing.assert_close(average.actor()["0.weight"], expected)
+    assert set(average.actor()) == set(actor.state_dict())
+    again = ActorAverage(0.5, idm_actor(config, 0.0))
+    again.load_state_dict(average.state_dict())
+    assert again.updates == 3 and torch.equal(again.actor()["0.weight"], expected)
+
+
+def test_averaged_actors_join_the_validation_and_resume_to_the_same_choice(
+    two_roads, tmp_path, monkeypatch
+):
+    config = replace(TINY, scenario=two_roads.scenario, greedy_speeds=(8.0, 13.0), keep="validation",
+                     validation_starts=1, max_episodes=4, actor_averages=(0.9, 0.99))  # fmt: skip
+    train_ddpg(config, PAPER_REWARD, tmp_path / "whole", progress=False)
+    table = pd.read_csv(tmp_path / "whole" / "validation.csv")
+    plain = replace(config, actor_averages=())
+    train_ddpg(plain, PAPER_REWARD, tmp_path / "plain", progress=False)
+    assert comparable_log(tmp_path / "plain").equals(comparable_log(tmp_path / "whole"))
+    alone = pd.read_csv(tmp_path / "plain" / "validation.csv").drop(columns="kept")
+    mine = table[~table["source"].str.contains("average")].drop(columns="kept")
+    pd.testing.assert_frame_equal(mine.reset_index(drop=True), alone)  # the same actors, the same runs
+    assert len(table) == 3 * len(alone)  # each with its two averages, which differ from it
+    for _, group in table.groupby(["check", table["source"].str.split(",").str[0]]):
+        assert list(group["source"].str.split(", ").str[-1]) == [group["source"].iloc[0], "average 0.9",
+                                                                 "average 0.99"]  # fmt: skip
+        assert group["validation_return"].nunique() == 3
+    killed_then_resumed(config, tmp_path / "cut", monkeypatch, at_episode=4)  # checkpoint at 3
+    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "cut" / "validation.csv"), table)
+    kept = DDPGPolicy.load(tmp_path / "whole" / "ddpg_policy.pt")
+    resumed = DDPGPolicy.load(tmp_path / "cut" / "ddpg_policy.pt")
+    assert all(np.array_equal(a, b) for a, b in zip(resumed.weights, kept.weights, strict=True))
+
+
 def test_keep_within_ranks_the_near_best_by_return():
     rows = [{"check": 1, "validation_successes": 56, "validation_return": -0.36},
             {"check": 2, "validation_successes": 55, "validation_return": -0.34},
@@ -175,7 +219,8 @@ def test_keep_within_ranks_the_near_best_by_return():
 def test_keep_keys_are_checked():
     bad_values = ({"keep": "best"}, {"keep_per_road": 0}, {"validation_starts": 101},
                   {"keep_within": -1}, {"validation_speeds": (20.0, 10.0)},
-                  {"validation_speeds": (0.0, 10.0)})  # fmt: skip
+                  {"validation_speeds": (0.0, 10.0)}, {"actor_averages": (1.0,)},
+                  {"actor_averages": (0.0,)}, {"actor_averages": (0.99,)})  # fmt: skip
     for bad in bad_values:
         with pytest.raises(InputError, match=next(iter(bad))):
             DDPGConfig(**bad)

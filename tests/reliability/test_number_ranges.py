@@ -99,6 +99,10 @@ CONFIGS = {  # a config's text, the key its error must name
     "no DDPG candidates per road": ("[ddpg]\nkeep_per_road = 0", "keep_per_road"),
     "a negative DDPG keep margin": ("[ddpg]\nkeep_within = -1", "keep_within"),
     "DDPG rates decayed from 1.5": ("[ddpg]\nlr_decay_from = 1.5", "lr_decay_from"),
+    "a DDPG actor average of β 1": (
+        '[ddpg]\nkeep = "validation"\nactor_averages = [1.0]',
+        "actor_averages",
+    ),
     "1000 DDPG validation starts": ("[ddpg]\nvalidation_starts = 1000", "validation_starts"),
     "DDPG validation speeds reversed": ("[ddpg]\nvalidation_speeds = [25.0, 8.0]", "validation_speeds"),
     "a 1000 m/s DDPG validation start": (
