@@ -603,7 +603,8 @@ class TrainingState:
             "log": self.log,
             "best_actor": self.best_actor,
             "candidates": None if self.candidates is None else self.candidates.state_dict(),
-        } | ({"averages": [a.state_dict() for a in self.averages]} if self.averages else {})
+            "averages": [a.state_dict() for a in self.averages],
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.learner.load_state_dict(state["networks"])

@@ -15,43 +15,38 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from apprentice.evaluation.results import load_metrics, load_trajectories  # noqa: E402
+from apprentice.evaluation.results import load_metrics  # noqa: E402
 from apprentice.report.blocks import markdown_table  # noqa: E402
-from bench.reward_roads import OUT  # noqa: E402
+from bench.reward_roads import OUT, saved_trajectories  # noqa: E402
 from irl.reward import Reward  # noqa: E402
 from irl.reward_fit import girl_gamma  # noqa: E402
-from sumo_net.env import STATE_FIELDS  # noqa: E402
-from sumo_net.trajectory import Trajectory  # noqa: E402
 
 
-def term_returns(folder: Path, policy: str) -> pd.DataFrame:
+def term_returns(
+    reward: Reward, gamma: float, out: Path, seen: pd.DataFrame, policy: str
+) -> pd.DataFrame:
     """Each seen case's ω_i Σγ^k ϕ_i per term (rows: case ids, columns: the reward's terms) of
-    `policy` in the run's family evaluation, from its saved states (`reward_roads.girl_returns`' sum
-    split by term)."""
-    reward, gamma = Reward.from_girl(folder / "girl.json"), girl_gamma(folder / "girl.json")
-    out = folder / OUT
-    metrics = load_metrics(out / "metrics.csv")
-    mine = metrics[(metrics["family"] == "seen") & (metrics["policy"] == policy)]
-    mine = mine[mine["error"] == ""]
-    states = load_trajectories(out / "trajectories" / f"{policy}.npz")
-    values = {}
-    for case_id, outcome in zip(mine["case_id"], mine["outcome"], strict=True):
-        rows = states[case_id]
-        final = float(rows[-1, STATE_FIELDS.index("d_stop")])
-        trajectory = Trajectory(rows, np.zeros(len(rows) - 1), outcome, final)
-        values[case_id] = reward.weights * reward.feature_returns(trajectory, gamma)
+    `policy` in the run's family evaluation `out`, from its saved states (`reward_roads.girl_returns`'
+    sum split by term)."""
+    values = {
+        case_id: reward.weights * reward.feature_returns(trajectory, gamma)
+        for case_id, trajectory in saved_trajectories(out, seen, policy)
+    }
     return pd.DataFrame(values, index=list(reward.terms)).T
 
 
 def gap_lines(folder: Path, cases: int) -> list[str]:
     """The run's gap by term (DDPG − optimum, mean over the seen cases both drove), its worst cases."""
-    ddpg, best = term_returns(folder, "ddpg"), term_returns(folder, "optimum")
+    reward, gamma = Reward.from_girl(folder / "girl.json"), girl_gamma(folder / "girl.json")
+    out = folder / OUT
+    metrics = load_metrics(out / "metrics.csv")
+    seen = metrics[metrics["family"] == "seen"]
+    ddpg, best = (term_returns(reward, gamma, out, seen, policy) for policy in ("ddpg", "optimum"))
     both = ddpg.index.intersection(best.index)
     gap = ddpg.loc[both] - best.loc[both]
     gap["total"] = gap.sum(axis=1)

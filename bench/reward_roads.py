@@ -23,6 +23,7 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -91,17 +92,26 @@ def evaluate_run(folder: Path, workers: int) -> tuple[Path, float, float, int]:
     return out, evaluation.wall_s, float(account["optimum_plans_s"]), planned
 
 
-def girl_returns(run_folder: Path, out: Path, metrics: pd.DataFrame, policy: str) -> pd.Series:
-    """Each case's return of `policy` under the run's reward at GIRL's γ, from its saved states."""
-    reward, gamma = Reward.from_girl(run_folder / "girl.json"), girl_gamma(run_folder / "girl.json")
+def saved_trajectories(
+    out: Path, metrics: pd.DataFrame, policy: str
+) -> Iterator[tuple[str, Trajectory]]:
+    """(case id, trajectory) of each case `policy` drove without error in `metrics`, from its saved
+    states in the evaluation folder `out` (the steps' actions are not saved: zeros)."""
     states = load_trajectories(out / "trajectories" / f"{policy}.npz")
     mine = metrics[(metrics["policy"] == policy) & (metrics["error"] == "")]
-    values = {}
     for case_id, outcome in zip(mine["case_id"], mine["outcome"], strict=True):
         rows = states[case_id]
         final = float(rows[-1, STATE_FIELDS.index("d_stop")])
-        trajectory = Trajectory(rows, np.zeros(len(rows) - 1), outcome, final)
-        values[case_id] = reward.discounted_return(trajectory, gamma)
+        yield case_id, Trajectory(rows, np.zeros(len(rows) - 1), outcome, final)
+
+
+def girl_returns(run_folder: Path, out: Path, metrics: pd.DataFrame, policy: str) -> pd.Series:
+    """Each case's return of `policy` under the run's reward at GIRL's γ, from its saved states."""
+    reward, gamma = Reward.from_girl(run_folder / "girl.json"), girl_gamma(run_folder / "girl.json")
+    values = {
+        case_id: reward.discounted_return(trajectory, gamma)
+        for case_id, trajectory in saved_trajectories(out, metrics, policy)
+    }
     return pd.Series(values, dtype=float)
 
 
