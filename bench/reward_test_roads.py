@@ -108,15 +108,17 @@ def style_drivers(scenario, style: str, reference: str, rng: np.random.Generator
     return [reference_driver(scenario, preset)]
 
 
-def style_drives(cases: list, style: str, reference: str = "preset") -> list:
+def style_drives(cases: list, style: str, reference: str = "preset", population: int = 0) -> list:
     """SUMO's drivers of `style` (`style_drivers`) on each case, case by case. The `drawn` drivers
-    come from the stream `REFERENCE_STREAM` of seed 0, one population for every seed of the bench,
-    none of them a demonstrator (the demonstrations draw from their seed's own stream)."""
+    come from the stream `REFERENCE_STREAM` of seed `population` (0: the bench's, one population for
+    every seed of the bench; another: a fresh population, to measure the reading's own sampling
+    error, bench/d_star_rests.py), none of them a demonstrator (the demonstrations draw from their
+    seed's own stream)."""
     from irl.demos.sumo_drivers import REFERENCE_STREAM, ExpertEpisode, run_expert_episode
     from sumo_net import StopSignEnv
     from sumo_net.scenario import Scenario
 
-    rng = np.random.default_rng([0, REFERENCE_STREAM, STYLES.index(style)])
+    rng = np.random.default_rng([population, REFERENCE_STREAM, STYLES.index(style)])
     env, trajectories = StopSignEnv(), []
     try:
         for case in cases:
