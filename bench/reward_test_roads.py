@@ -69,7 +69,9 @@ rests (`style_constants`)."""
 DRAWN_PER_CASE = 20
 """The `drawn` reference's drivers per case (each its own draw of the style's `draw.` ranges): 500 per
 style on the 25 unseen cases, so that the medians' sampling error (about range / (2 √n) for a uniform
-draw: 0.03 m of the conservative stop gap's 1.5 m) stays below ⅓ of the styles' distances."""
+draw: 0.03 m of the conservative stop gap's 1.5 m) stays below ⅓ of the styles' distances. The paired
+reading's, each case's median of 20, is larger: 0.05–0.06 m (sd of the paired rest over 4 populations,
+bench/d_star_rests.py), the size of d*'s from the demonstrations' mean."""
 DEMOS = 150
 """Demonstrations per style and seed (the paper's 150, a fifth of them bad; `--episodes`)."""
 SHARE = 1.0 / 3.0
