@@ -19,7 +19,7 @@ target is read on `drawn`, paired.
 
     python bench/reward_test_roads.py [--seeds 0] [--workers 1] [--features stop,comfort,...]
         [--rules stop=1,overspeed_linear=10] [--constants fixed|demos] [--d-step 1.0]
-        [--references preset middle drawn] [--d-star median|mean]
+        [--references preset middle drawn] [--d-star median|mean] [--drawn-per-case 20]
 
 `--constants demos` measures each style's b_c, d* and cruise share from its own good demonstrations
 (`irl.demo_constants`); `fixed` (the default) gives every style the normal driver's. `--d-step` is the
@@ -95,27 +95,31 @@ def draw_middle(scenario, style: str) -> dict[str, str]:
     return {name: f"{0.5 * (lo + hi):.4f}" for name, (lo, hi) in draw_ranges(scenario, style).items()}
 
 
-def style_drivers(scenario, style: str, reference: str, rng: np.random.Generator) -> list[dict]:
+def style_drivers(
+    scenario, style: str, reference: str, rng: np.random.Generator, drawn: int = DRAWN_PER_CASE
+) -> list[dict]:
     """The vType attributes of `style`'s drivers of one case (each road's car): `preset`, the style's
     preset; `middle`, every drawn attribute at the middle of its draw (`draw_middle`); `drawn`,
-    `DRAWN_PER_CASE` drivers drawn from `rng` as the demonstrations draw theirs (`draw_driver`)."""
+    `drawn` drivers drawn from `rng` as the demonstrations draw theirs (`draw_driver`)."""
     from apprentice.evaluation.resolve import reference_driver, style_preset
     from irl.demos.sumo_drivers import draw_driver
 
     if reference == "drawn":
-        return [draw_driver(scenario, style, rng) for _ in range(DRAWN_PER_CASE)]
+        return [draw_driver(scenario, style, rng) for _ in range(drawn)]
     preset = style_preset(scenario, style)
     if reference == "middle":
         preset = {**preset, **draw_middle(scenario, style)}
     return [reference_driver(scenario, preset)]
 
 
-def style_drives(cases: list, style: str, reference: str = "preset", population: int = 0) -> list:
-    """SUMO's drivers of `style` (`style_drivers`) on each case, case by case. The `drawn` drivers
-    come from the stream `REFERENCE_STREAM` of seed `population` (0: the bench's, one population for
-    every seed of the bench; another: a fresh population, to measure the reading's own sampling
-    error, bench/d_star_rests.py), none of them a demonstrator (the demonstrations draw from their
-    seed's own stream)."""
+def style_drives(
+    cases: list, style: str, reference: str = "preset", population: int = 0, drawn: int = DRAWN_PER_CASE
+) -> list:
+    """SUMO's drivers of `style` (`style_drivers`, `drawn` per case) on each case, case by case. The
+    `drawn` drivers come from the stream `REFERENCE_STREAM` of seed `population` (0: the bench's, one
+    population for every seed of the bench; another: a fresh population, to measure the reading's own
+    sampling error, bench/d_star_rests.py), none of them a demonstrator (the demonstrations draw from
+    their seed's own stream)."""
     from irl.demos.sumo_drivers import REFERENCE_STREAM, ExpertEpisode, run_expert_episode
     from sumo_net import StopSignEnv
     from sumo_net.scenario import Scenario
@@ -124,7 +128,7 @@ def style_drives(cases: list, style: str, reference: str = "preset", population:
     env, trajectories = StopSignEnv(), []
     try:
         for case in cases:
-            for driver in style_drivers(Scenario.load(case.scenario), style, reference, rng):
+            for driver in style_drivers(Scenario.load(case.scenario), style, reference, rng, drawn):
                 trajectories.append(run_expert_episode(env, ExpertEpisode(case, style, driver)))
     finally:
         env.close()
@@ -259,6 +263,7 @@ def write_report(
     roads: int,
     episodes: int = DEMOS,
     d_star: str = "median",
+    drawn: int = DRAWN_PER_CASE,
 ) -> None:
     from apprentice.report.blocks import markdown_table
 
@@ -284,7 +289,7 @@ def write_report(
         "",
         "Against `reference`: preset, the style's SUMO preset; middle, its drawn attributes at the "
         "middle of their draws (the centre of the drivers its demonstrations draw); drawn, "
-        f"{DRAWN_PER_CASE} drivers per case drawn as its demonstrations draw theirs (medians and "
+        f"{drawn} drivers per case drawn as its demonstrations draw theirs (medians and "
         "spreads over drivers × cases). The target is read on `drawn`: a style's demonstrations are "
         "drawn drivers, one draw per episode, so its own style on the unseen cases is that population, "
         "not one driver of it.",
@@ -338,6 +343,9 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path("/tmp/reward_test_roads"))
     parser.add_argument("--episodes", type=int, default=DEMOS, help="demonstrations per style")
     parser.add_argument(
+        "--drawn-per-case", type=int, default=DRAWN_PER_CASE, help="`drawn` drivers per case"
+    )
+    parser.add_argument(
         "--d-star", choices=D_STAR, default="median", help="d*: the rests' median or mean"
     )
     args = parser.parse_args()
@@ -351,13 +359,18 @@ def main() -> None:
     rows = []
     with RolloutPool(args.workers) as pool:
         references = {  # the drivers draw nothing from the bench's seed: driven once
-            ref: {style: per_case(style_drives(cases, style, ref)) for style in STYLES}
+            ref: {
+                style: per_case(style_drives(cases, style, ref, drawn=args.drawn_per_case))
+                for style in STYLES
+            }
             for ref in args.references
         }
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
             rows += run_seed(seed, settings, cases, args.work, pool, grid, references, args)
-            write_report(rows, command, cases, args.roads, args.episodes, args.d_star)
+            write_report(
+                rows, command, cases, args.roads, args.episodes, args.d_star, args.drawn_per_case
+            )
 
 
 if __name__ == "__main__":
