@@ -200,15 +200,16 @@ def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: 
     at their median), not the difference of the medians over the cases (`drivers[s]` (C·n, metrics),
     n drivers per case, case by case)."""
     n_cases = len(next(iter(optimum.values()))["optimum"])
-    by_case = {
-        s: f.groupby(np.arange(len(f)) // (len(f) // n_cases)).median() for s, f in drivers.items()
-    }
     spread = np.sqrt(pd.concat([(f - f.median()) ** 2 for f in drivers.values()]).mean())
 
     def apart(x: pd.DataFrame, y: pd.DataFrame) -> pd.Series:  # signed, per metric
         return (x - y).median() if paired else x.median() - y.median()
 
-    ref, rows = by_case if paired else drivers, []
+    ref, rows = drivers, []
+    if paired:  # each case's drivers at their median
+        ref = {
+            s: f.groupby(np.arange(len(f)) // (len(f) // n_cases)).median() for s, f in drivers.items()
+        }
     for style, frame in optimum.items():
         mine = frame["optimum"].reset_index(drop=True)
         distance = {o: float(np.linalg.norm(apart(mine, ref[o]) / spread)) for o in STYLES}
