@@ -27,11 +27,12 @@ planner's grid spacing in d_stop (m, `agent.planner.PlannerGrid`, default 1 m). 
 the style drivers the optimum is compared with (`style_drives`, default all three): `preset`, the
 style's SUMO preset, `middle`, every drawn attribute at the middle of its draw, the centre of the
 drivers the style's demonstrations draw (the preset's stop gap is not, for the aggressive and
-conservative styles: bench/approach_profile.md), and `drawn`, `DRAWN_PER_CASE` drivers per case
-drawn as the demonstrations draw theirs (`irl.demos.sumo_drivers.draw_driver`, from a stream of
-their own): the style's population, on which the target is read (the demonstrations are that
-population; a preset is one driver of it). `--d-star mean` (with `--constants demos`) sets each
-style's d* to the mean of its good stopped demonstrations' rests instead of their median
+conservative styles: bench/approach_profile.md), and `drawn`, `--drawn-per-case` drivers per case
+(default `DRAWN_PER_CASE`) drawn as the demonstrations draw theirs
+(`irl.demos.sumo_drivers.draw_driver`, from a stream of their own): the style's population, on which
+the target is read (the demonstrations are that population; a preset is one driver of it).
+`--d-star mean` (with `--constants demos`) sets each style's d* to the mean of its good stopped
+demonstrations' rests instead of their median
 (`style_constants`): the rest is the driver's drawn stop gap plus a small overshoot, a flat draw, whose
 sample median's variance is about 3× the sample mean's; bench only, `irl.demo_constants` keeps the
 median.
