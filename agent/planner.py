@@ -155,7 +155,7 @@ class GridLookup:
 
 
 def grid_lookup(
-    d: np.ndarray, v: np.ndarray, shape: tuple[int, int], grid: PlannerGrid, origin: float = 0.0
+    d: np.ndarray, v: np.ndarray, shape: tuple[int, int], grid: PlannerGrid, origin: float
 ) -> GridLookup:
     """Where points (d m, v m/s; one shape) fall on the grid whose first d node is `origin` (m),
     clipped onto its edges."""
@@ -187,9 +187,9 @@ class PlannedPolicy:
         """(A,) the grid's pedals, made once rather than on every step."""
         return self.grid.pedals()
 
-    @property
+    @cached_property
     def origin(self) -> float:
-        """d_stop (m) of H's first row (`PlannerGrid.origin` at the reward's d*)."""
+        """d_stop (m) of H's first row (`PlannerGrid.origin` at the reward's d*), found once."""
         return self.grid.origin(self.reward.config.d_star)
 
     def action_values(self, d: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -49,9 +49,10 @@ LINE_AT_MS = 50.0 * KMH
 """The limit (m/s, 50 km/h) at which `headway_line` reads its τ."""
 
 
-def rest_row(style: str, good: list, train: list, unseen: list) -> dict:
-    """Where the style's drivers rest (m): its demonstrations, its preset on both road sets, and the
-    driver at the middle of its draws (`style_drives`' "middle")."""
+def rest_row(style: str, good: list, train: list, unseen: list, preset_unseen: list) -> dict:
+    """Where the style's drivers rest (m): its demonstrations, its preset on both road sets (on the
+    unseen ones its drives `preset_unseen`), and the driver at the middle of its draws
+    (`style_drives`' "middle")."""
     from sumo_net.build import STYLE_PRESETS
     from sumo_net.metrics import stop_distance
 
@@ -66,7 +67,7 @@ def rest_row(style: str, good: list, train: list, unseen: list) -> dict:
         "gap_preset_m": float(preset["jmStoplineGap"]),
         "gap_draw_m": f"{lo:g}–{hi:g}",
         "preset_train_roads_m": median(style_drives(train, style)),
-        "preset_unseen_roads_m": median(style_drives(unseen, style)),
+        "preset_unseen_roads_m": median(preset_unseen),
         "draw_middle_unseen_roads_m": median(style_drives(unseen, style, "middle")),
     }
 
@@ -145,7 +146,7 @@ def profile_rows(style: str, config, sources: dict) -> list[dict]:
 
 
 def main() -> None:
-    from irl.demo_constants import demo_constants, measured_on
+    from irl.demo_constants import demo_constants, good_stopped
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
@@ -157,11 +158,11 @@ def main() -> None:
     for style in STYLES:
         demos = style_demos(style, args.seed, args.work)
         config = demo_constants(demos, "demos")
-        good = demos.select(measured_on(demos.episode_table())).trajectories()
-        rests.append(rest_row(style, good, train, unseen))
+        good, preset_unseen = good_stopped(demos), style_drives(unseen, style)
+        rests.append(rest_row(style, good, train, unseen, preset_unseen))
         sources = {
             "demonstrations, training roads": good,
-            "preset, unseen roads": style_drives(unseen, style),
+            "preset, unseen roads": preset_unseen,
             "drawn, unseen roads": style_drives(unseen, style, "drawn"),
         }
         profiles += profile_rows(style, config, sources)

@@ -31,7 +31,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.reward_terms import unseen_cases  # noqa: E402
-from bench.reward_test_roads import DEMOS, STYLES, per_case, style_demos, style_drives  # noqa: E402
+from bench.reward_test_roads import (  # noqa: E402
+    DEMOS,
+    STYLES,
+    case_medians,
+    per_case,
+    style_demos,
+    style_drives,
+)
 
 
 def skew(x: np.ndarray) -> float:
@@ -40,20 +47,18 @@ def skew(x: np.ndarray) -> float:
     return float((centred**3).mean() / (centred**2).mean() ** 1.5)
 
 
-def population_rest(cases: list, style: str, population: int = 0) -> float:
+def population_rest(cases: list, style: str, population: int) -> float:
     """The drawn population's paired rest (m): each case's drivers at their median stop distance, the
     median over the cases (`population`: the drivers' stream seed, `style_drives`)."""
-    frame = per_case(style_drives(cases, style, "drawn", population))["stop_distance_m"]
-    per = len(frame) // len(cases)
-    return float(frame.groupby(np.arange(len(frame)) // per).median().median())
+    frame = per_case(style_drives(cases, style, "drawn", population))
+    return float(case_medians(frame, len(cases))["stop_distance_m"].median())
 
 
 def rest_row(style: str, seed: int, episodes: int, work: Path, target: float) -> dict:
     """One style × seed: its demonstrations' constants' medians, means and skews, against `target`."""
-    from irl.demo_constants import episode_constants, measured_on
+    from irl.demo_constants import episode_constants, good_stopped
 
-    demos = style_demos(style, seed, work, episodes)
-    good = demos.select(measured_on(demos.episode_table())).trajectories()
+    good = good_stopped(style_demos(style, seed, work, episodes))
     values = episode_constants(good)  # (E, 3): peak braking m/s², stop distance m, cruise/limit
     median, mean = np.median(values, axis=0), values.mean(axis=0)
     return {

@@ -154,18 +154,17 @@ def style_demos(style: str, seed: int, work: Path, episodes: int = DEMOS):
     return DemoSet.load(path)
 
 
-def style_constants(demos, constants: str, d_star: str = "median"):
+def style_constants(demos, constants: str, d_star: str):
     """The reward constants of `demos` by `constants` (`irl.demo_constants.demo_constants`), with d*
     (m) the mean of the good stopped episodes' stop distances (`episode_constants`' column) when
     `d_star` is "mean": the same centre as the median for a symmetric spread of rests, with about
     1/√3 of its sampling error for a flat one."""
-    from irl.demo_constants import demo_constants, episode_constants, measured_on
+    from irl.demo_constants import demo_constants, episode_constants, good_stopped
 
     config = demo_constants(demos, constants)
     if d_star == "median":
         return config
-    good = demos.select(measured_on(demos.episode_table())).trajectories()
-    return replace(config, d_star=float(episode_constants(good)[:, 1].mean()))
+    return replace(config, d_star=float(episode_constants(good_stopped(demos))[:, 1].mean()))
 
 
 def style_reward(
@@ -194,6 +193,12 @@ def per_case(trajectories: list) -> pd.DataFrame:
     return pd.DataFrame([style_values(t) for t in trajectories])
 
 
+def case_medians(frame: pd.DataFrame, n_cases: int) -> pd.DataFrame:
+    """(n_cases, metrics) each case's drivers at their median, from `frame` (C·n, metrics), n drivers
+    per case, case by case (the paired reading's reference)."""
+    return frame.groupby(np.arange(len(frame)) // (len(frame) // n_cases)).median()
+
+
 def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: bool) -> list[dict]:
     """Per style: the optimum's medians, its gaps to its own style's drivers (`reference`) and its
     neighbour distances, the closest style and whether both targets hold. `paired`: each gap and
@@ -208,9 +213,7 @@ def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: 
 
     ref, rows = drivers, []
     if paired:  # each case's drivers at their median
-        ref = {
-            s: f.groupby(np.arange(len(f)) // (len(f) // n_cases)).median() for s, f in drivers.items()
-        }
+        ref = {s: case_medians(f, n_cases) for s, f in drivers.items()}
     for style, frame in optimum.items():
         mine = frame["optimum"].reset_index(drop=True)
         distance = {o: float(np.linalg.norm(apart(mine, ref[o]) / spread)) for o in STYLES}
@@ -263,9 +266,9 @@ def write_report(
     command: str,
     cases: list,
     roads: int,
-    episodes: int = DEMOS,
-    d_star: str = "median",
-    drawn: int = DRAWN_PER_CASE,
+    episodes: int,
+    d_star: str,
+    drawn: int,
 ) -> None:
     from apprentice.report.blocks import markdown_table
 

@@ -124,5 +124,11 @@ def demo_constants(demos: DemoSet, constants: str = "fixed") -> RewardConfig:
         raise InputError(f"constants must be one of {', '.join(CONSTANTS)}, got {constants!r}")
     if constants == "fixed":
         return DEFAULT_REWARD_CONFIG
+    return measured_constants(good_stopped(demos))
+
+
+def good_stopped(demos: DemoSet) -> list[Trajectory]:
+    """The good demonstrations that ended `stopped` (`measured_on`): the episodes every constant is
+    measured on."""
     good = demos.select(measured_on(demos.episode_table()))
-    return measured_constants(good.trajectories() if good.n_episodes else [])
+    return good.trajectories() if good.n_episodes else []

@@ -48,7 +48,7 @@ def test_the_planned_value_is_the_return_sumo_gives(planned, episodes):
     (the dynamics model is SUMO's Euler step), up to the grid's resolution."""
     for trajectory in episodes[0]:
         v0, d0 = trajectory.states[0, 1], trajectory.states[0, 3]
-        lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE)
+        lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE, planned.origin)
         predicted = float((planned.h.ravel()[lookup.index] * lookup.weight).sum())
         predicted += float(REWARD.rewards(trajectory, GAMMA)[0])
         actual = REWARD.discounted_return(trajectory, GAMMA)
@@ -77,7 +77,7 @@ def test_the_planner_reads_the_next_limit_as_the_env_reports_it(limit_drop_scena
         np.testing.assert_allclose(column, trajectory[name], atol=1e-6)
     assert trajectory["v_lim_next"][0] < trajectory["v_lim"][0]  # the drop is ahead at the start
     v0, d0 = trajectory.states[0, 1], trajectory.states[0, 3]
-    lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE)
+    lookup = grid_lookup(np.array([d0]), np.array([v0]), planned.h.shape, COARSE, planned.origin)
     predicted = float((planned.h.ravel()[lookup.index] * lookup.weight).sum())
     predicted += float(ANTICIPATING.rewards(trajectory, GAMMA)[0])
     actual = ANTICIPATING.discounted_return(trajectory, GAMMA)
