@@ -1,6 +1,6 @@
 """Which estimate of d* from a style's demonstrations lands nearer its drivers' rest on the unseen cases:
-the median of the good stopped demonstrations' rests (`irl.demo_constants`) or their mean
-(`bench/reward_test_roads.py --d-star mean`)? No planning: the optimum of bench/reward_test_roads.py
+the median of the good stopped demonstrations' rests or their mean (`irl.demo_constants`' d*, chosen
+on this bench's numbers)? No planning: the optimum of bench/reward_test_roads.py
 rests within 0.006 m of d*, so its paired stop-distance gap is d*'s distance to the population's rest.
 
 Per style × seed × demonstration count: the good stopped demonstrations' rests (`episode_constants`, m),

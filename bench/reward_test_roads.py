@@ -19,7 +19,7 @@ target is read on `drawn`, paired.
 
     python bench/reward_test_roads.py [--seeds 0] [--workers 1] [--features stop,comfort,...]
         [--rules stop=1,overspeed_linear=10] [--constants fixed|demos] [--d-step 1.0]
-        [--references preset middle drawn] [--d-star median|mean] [--drawn-per-case 20]
+        [--references preset middle drawn] [--drawn-per-case 20]
 
 `--constants demos` measures each style's b_c, d* and cruise share from its own good demonstrations
 (`irl.demo_constants`); `fixed` (the default) gives every style the normal driver's. `--d-step` is the
@@ -31,11 +31,6 @@ conservative styles: bench/approach_profile.md), and `drawn`, `--drawn-per-case`
 (default `DRAWN_PER_CASE`) drawn as the demonstrations draw theirs
 (`irl.demos.sumo_drivers.draw_driver`, from a stream of their own): the style's population, on which
 the target is read (the demonstrations are that population; a preset is one driver of it).
-`--d-star mean` (with `--constants demos`) sets each style's d* to the mean of its good stopped
-demonstrations' rests instead of their median
-(`style_constants`): the rest is the driver's drawn stop gap plus a small overshoot, a flat draw, whose
-sample median's variance is about 3× the sample mean's; bench only, `irl.demo_constants` keeps the
-median.
 
 Writes bench/reward_test_roads.md and bench/reward_test_roads.csv.
 """
@@ -46,7 +41,6 @@ import argparse
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -64,15 +58,12 @@ STYLES = ("conservative", "normal", "aggressive")
 REFERENCES = ("preset", "middle", "drawn")
 """The style's drivers the optimum is compared with: its preset, its draws' middle, or drivers drawn as
 its demonstrations draw them (`style_drives`)."""
-D_STAR = ("median", "mean")
-"""`--d-star`: d* the median (`irl.demo_constants`, the default) or the mean of the good demonstrations'
-rests (`style_constants`)."""
 DRAWN_PER_CASE = 20
 """The `drawn` reference's drivers per case (each its own draw of the style's `draw.` ranges): 500 per
 style on the 25 unseen cases, so that the medians' sampling error (about range / (2 √n) for a uniform
 draw: 0.03 m of the conservative stop gap's 1.5 m) stays below ⅓ of the styles' distances. The paired
 reading's, each case's median of 20, is larger: 0.05–0.06 m (sd of the paired rest over 4 populations,
-bench/d_star_rests.py), the size of d*'s from the demonstrations' mean."""
+bench/d_star_rests.py), the size of d*'s (the demonstrations' mean rest, `irl.demo_constants`)."""
 DEMOS = 150
 """Demonstrations per style and seed (the paper's 150, a fifth of them bad; `--episodes`)."""
 SHARE = 1.0 / 3.0
@@ -154,24 +145,10 @@ def style_demos(style: str, seed: int, work: Path, episodes: int = DEMOS):
     return DemoSet.load(path)
 
 
-def style_constants(demos, constants: str, d_star: str):
-    """The reward constants of `demos` by `constants` (`irl.demo_constants.demo_constants`), with d*
-    (m) the mean of the good stopped episodes' stop distances (`episode_constants`' column) when
-    `d_star` is "mean": the same centre as the median for a symmetric spread of rests, with about
-    1/√3 of its sampling error for a flat one."""
-    from irl.demo_constants import demo_constants, episode_constants, good_stopped
-
-    config = demo_constants(demos, constants)
-    if d_star == "median":
-        return config
-    return replace(config, d_star=float(episode_constants(good_stopped(demos))[:, 1].mean()))
-
-
-def style_reward(
-    style: str, seed: int, settings, work: Path, pool, episodes: int = DEMOS, d_star: str = "median"
-) -> tuple:
+def style_reward(style: str, seed: int, settings, work: Path, pool, episodes: int = DEMOS) -> tuple:
     """GIRL's reward from `style`'s demonstrations on the training roads (its constants by
-    `settings.constants` and `d_star`, `style_constants`), and its scale-free residual."""
+    `settings.constants`, `irl.demo_constants`), and its scale-free residual."""
+    from irl.demo_constants import demo_constants
     from irl.expert_fit import fit_expert
     from irl.girl_inputs import GIRL_GAMMA, girl_inputs
     from irl.policy_io import ExpertClass
@@ -180,7 +157,7 @@ def style_reward(
 
     demos = style_demos(style, seed, work, episodes)
     expert = fit_expert(demos, "good", policy_class=ExpertClass("mlp")).policy
-    config = style_constants(demos, settings.constants, d_star)
+    config = demo_constants(demos, settings.constants)
     inputs = girl_inputs(demos, expert, settings.features, "demos", config, pool=pool, seed=seed)
     result = fit_girl(inputs, GIRL_GAMMA, 0, 0, settings.rule_columns())
     return Reward(result.weights, settings.features, config), result.scale_free_residual
@@ -235,12 +212,12 @@ def style_rows(optimum: dict, drivers: dict, seed: int, reference: str, paired: 
 def run_seed(
     seed: int, settings, cases: list, work: Path, pool, grid, references: dict, args
 ) -> list[dict]:
-    """One seed: each style's reward from its `args.episodes` demonstrations (d* by `args.d_star`),
+    """One seed: each style's reward from its `args.episodes` demonstrations,
     its optimum (planned on `grid`) on the cases, against every style's drivers of each reference
     (`references`: name → style → (C·n, metrics) `per_case`)."""
     optimum = {}
     for style in STYLES:
-        reward, residual = style_reward(style, seed, settings, work, pool, args.episodes, args.d_star)
+        reward, residual = style_reward(style, seed, settings, work, pool, args.episodes)
         frame = per_case(optimum_drives(reward, cases, pool, grid))
         weights = " · ".join(f"{t} {w:.3f}" for t, w in zip(reward.terms, reward.weights, strict=True))
         c = reward.config
@@ -267,7 +244,6 @@ def write_report(
     cases: list,
     roads: int,
     episodes: int,
-    d_star: str,
     drawn: int,
 ) -> None:
     from apprentice.report.blocks import markdown_table
@@ -285,9 +261,8 @@ def write_report(
         f"its exact optimum and every style's SUMO driver on {len(cases)} unseen cases "
         f"({roads} roads of configs/families/unseen.toml, seed 2, fair starts of 30–90 km/h). "
         "Medians over the cases. b_c_ms2, d_star_m, cruise_share: the reward's constants (--constants "
-        "demos: medians over the style's good demonstrations, irl.demo_constants"
-        + ("; d_star_m their rests' mean, --d-star mean" if d_star == "mean" else "")
-        + "). "
+        "demos: over the style's good stopped demonstrations, b_c and the cruise share their medians, "
+        "d* their rests' mean, irl.demo_constants). "
         "gap_share: |optimum − own style| / the nearest other style's distance, per metric (target "
         "≤ 0.33 on every metric); closest: the style whose medians are nearest in pooled "
         "within-style spreads (target: its own).",
@@ -350,12 +325,7 @@ def main() -> None:
     parser.add_argument(
         "--drawn-per-case", type=int, default=DRAWN_PER_CASE, help="`drawn` drivers per case"
     )
-    parser.add_argument(
-        "--d-star", choices=D_STAR, default="median", help="d*: the rests' median or mean"
-    )
     args = parser.parse_args()
-    if args.d_star == "mean" and args.constants != "demos":
-        parser.error("--d-star mean measures d* from the demonstrations: it needs --constants demos")
     args.work.mkdir(parents=True, exist_ok=True)
     settings = GirlSettings(args.features.split(","), "demos", rules=parse_rules(args.rules),
                             constants=args.constants)  # fmt: skip
@@ -373,9 +343,7 @@ def main() -> None:
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
             rows += run_seed(seed, settings, cases, args.work, pool, grid, references, args)
-            write_report(
-                rows, command, cases, args.roads, args.episodes, args.d_star, args.drawn_per_case
-            )
+            write_report(rows, command, cases, args.roads, args.episodes, args.drawn_per_case)
 
 
 if __name__ == "__main__":

@@ -3,11 +3,11 @@
 `RewardConfig`'s b_c, d* and the cruise share k are the demonstrator's parameters, not the map's: the
 defaults are SUMO's normal driver (b_c = 2.5 m/s², d* = 2 m, k = 1), and GIRL cannot recover them
 (its residual over b_c is flat, bench/reward_residual.md). `[girl] constants = "demos"` measures them
-instead, each as the median over the good episodes that ended `stopped` of a metric the evaluation
-already computes (`sumo_net.metrics`, docs/reward.md#the-demonstrators-constants):
+instead, each over the good episodes that ended `stopped`, from a metric the evaluation already
+computes (`sumo_net.metrics`, docs/reward.md#the-demonstrators-constants):
 
     b_c = median_e peak_braking(e)     (m/s², the largest deceleration of each episode)
-    d*  = median_e stop_distance(e)    (m, d_stop at rest)
+    d*  = mean_e stop_distance(e)      (m, d_stop at rest)
     k   = median_e cruise_ratio(e)     (1, the 0.9 quantile of v / v_lim once settled)
 
 and, with b_c, the approach's time headway (`stop_headway`, `RewardConfig.stop_headway`):
@@ -17,9 +17,13 @@ and, with b_c, the approach's time headway (`stop_headway`, `RewardConfig.stop_h
 over the steps k of each episode's last braking (x_k = d_stop − d_stop at rest, v_k > 2 v_r): the τ
 whose headway curve v_h passes through (x_k, v_k) (`irl.reward_terms.headway_speed` solved for τ).
 
-The median, not the mean: one episode far from the driver's plan moves the mean, not the median (the
-conservative set of bench/reward_test_roads.py, seed 0: peak braking median 1.82 m/s², mean 2.00, one
-good episode at 8.5). The other constants (σ's, g, v*, p) keep their defaults.
+b_c and k are medians: their spreads are skewed, and one episode far from the driver's plan moves the
+mean, not the median (the conservative set of bench/reward_test_roads.py, seed 0: peak braking median
+1.82 m/s², mean 2.00, one good episode at 8.5; b_c's skew +3.7 to +6.6, bench/reward_test_roads.md,
+"Why the mean"). d* is the mean: the rests are symmetric and flat (skew within ±0.2, sd w/√12 of
+SUMO's uniform gap draw of width w), where the mean estimates the same centre as the median with 1/√3
+of its standard error (0.040 against 0.068 m for 120 rests 1.5 m wide). The other constants (σ's, g,
+v*, p) keep their defaults.
 """
 
 from __future__ import annotations
@@ -52,8 +56,9 @@ of `episode_constants`."""
 def measured_constants(
     episodes: Sequence[Trajectory], base: RewardConfig = DEFAULT_REWARD_CONFIG
 ) -> RewardConfig:
-    """`base` with b_c, d* and the cruise share k the medians over `episodes` (stopped ones) of their
-    peak braking (m/s²), stop distance (m) and cruise/limit; `InputError` without an episode."""
+    """`base` with b_c, d* and the cruise share k measured over `episodes` (stopped ones,
+    `constants_of`): their peak braking (m/s²), stop distance (m) and cruise/limit; `InputError`
+    without an episode."""
     if not episodes:
         raise InputError("constants = demos: no good stopped episode to measure the constants from")
     config = constants_of(episode_constants(episodes), base=base)
@@ -89,25 +94,27 @@ def approach(episode: Trajectory, b_c: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def episode_constants(episodes: Sequence[Trajectory]) -> np.ndarray:
-    """(E, 3) each episode's peak braking (m/s²), stop distance (m) and cruise/limit: the values whose
-    medians are b_c, d* and k."""
+    """(E, 3) each episode's peak braking (m/s²), stop distance (m) and cruise/limit: the values b_c, d*
+    and k are measured on (`constants_of`)."""
     return np.array([(peak_braking(e), stop_distance(e), cruise_ratio(e)) for e in episodes])
 
 
 def constants_of(
     values: np.ndarray, weights: np.ndarray | None = None, base: RewardConfig = DEFAULT_REWARD_CONFIG
 ) -> RewardConfig:
-    """`base` with b_c, d*, k the medians of `values` (E, 3) (`episode_constants`), each episode
-    weighted by `weights` (E,) ≥ 0 when given (the weighted median: the smallest value whose
-    cumulative weight reaches half the total; multi-intent GIRL weights by responsibility,
-    `irl.multi_intent_constants`)."""
-    if weights is None:
-        b_c, d_star, k = np.median(values, axis=0)  # (3,): one median per constant
+    """`base` with b_c and k the medians and d* the mean of `values` (E, 3) (`episode_constants`; module
+    docstring), each episode weighted by `weights` (E,) ≥ 0 when given (the weighted median, the
+    smallest value whose cumulative weight reaches half the total, and the weighted mean; multi-intent
+    GIRL weights by responsibility, `irl.multi_intent_constants`)."""
+    if weights is None or not np.sum(weights) > 0.0:  # no weight left (every z underflowed): unweighted
+        b_c, _, k = np.median(values, axis=0)  # (3,): one median per constant
+        d_star = values[:, 1].mean()
     else:
         order = np.argsort(values, axis=0)  # (E, 3)
         cumulative = np.cumsum(np.asarray(weights, dtype=float)[order], axis=0)
         at = np.argmax(cumulative >= 0.5 * cumulative[-1], axis=0)  # (3,)
-        b_c, d_star, k = values[order[at, np.arange(3)], np.arange(3)]
+        b_c, _, k = values[order[at, np.arange(3)], np.arange(3)]
+        d_star = np.average(values[:, 1], weights=weights)
     return replace(base, **dict(zip(MEASURED, map(float, (b_c, d_star, k)), strict=True)))
 
 

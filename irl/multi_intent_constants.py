@@ -6,9 +6,10 @@ every driver, the braking level that tells the styles apart sits in no feature. 
 carries its own, measured from its members' demonstrations, and its ω is GIRL's under them:
 
     M-step: α_k = mean_i z_ik;
-            c_k = the constants' medians over the members' good stopped episodes, episode e of
-                  driver i weighted z_ik / E_i (`irl.demo_constants.constants_of`), snapped to
-                  `RESOLUTION` so that the drivers' Jacobians under c_k are computed once per value;
+            c_k = the constants over the members' good stopped episodes (b_c, k their medians, d*
+                  their mean), episode e of driver i weighted z_ik / E_i
+                  (`irl.demo_constants.constants_of`), snapped to `RESOLUTION` so that the
+                  drivers' Jacobians under c_k are computed once per value;
             ω_k = argmin_{ω ∈ Δ} Σ_i z_ik L_i(ω; c_k)   (the simplex grid of `irl.multi_intent`),
     E-step: z_ik ∝ α_k p_ik,
 
@@ -20,12 +21,12 @@ divided by the over-dispersion φ of the set under the pooled constants. Three l
   L_i ~ χ²_{d−q+1} whatever c, so comparing it across intentions of different constants compares
   how well each (c, ω) explains the driver's expert, the test Σ-GIRL's E-step makes. Measured, it
   does not pick the constants (docs/multi_intent.md#why-girls-likelihood-cannot-pick-the-constants);
-- `girl+constants`: the same times a Gaussian on the driver's own measured constants ĉ_i (its
-  episodes' medians), log p_ik += log N(ĉ_i; c_k, diag s²) over the r constants the feature set
-  reads (`constants_read`), s² the pooled within-intention variance of ĉ_i (tied over k, floored at
-  `RESOLUTION`²). The constants are part of the intention, and the demonstrations observe them
-  directly: this is the likelihood of both halves of the data each intention explains (departure
-  from Σ-GIRL, whose intention is ω alone: docs/departures.md);
+- `girl+constants`: the same times a Gaussian on the driver's own measured constants ĉ_i (over
+  its episodes, `constants_of`), log p_ik += log N(ĉ_i; c_k, diag s²) over the r constants the
+  feature set reads (`constants_read`), s² the pooled within-intention variance of ĉ_i (tied over
+  k, floored at `RESOLUTION`²). The constants are part of the intention, and the demonstrations
+  observe them directly: this is the likelihood of both halves of the data each intention explains
+  (departure from Σ-GIRL, whose intention is ω alone: docs/departures.md);
 - `constants`: the Gaussian alone, ω_k still GIRL's under c_k: the membership from the constants
   (bench/multi_intent_constants_constants.md);
 - `girl-pooled+constants`: the Gaussian times Σ-GIRL's likelihood of each driver's Jacobian under
@@ -183,7 +184,7 @@ def driver_constants(units: list[IntentUnit]) -> np.ndarray:
 
 
 def intention_constants(units: list[IntentUnit], responsibility: np.ndarray) -> RewardConfig:
-    """c_k: the constants' medians over every driver's episodes, driver i's E_i episodes weighted
+    """c_k: the constants (`constants_of`) over every driver's episodes, driver i's E_i episodes weighted
     z_ik / E_i each (so each driver counts by its responsibility, not its episode count), snapped
     to `RESOLUTION`."""
     values = np.concatenate([u.constants for u in units])

@@ -31,7 +31,8 @@ def styles():
         return {s: make_set(pool, s, episodes=20, bad=4, seed=1) for s in ("conservative", "aggressive")}
 
 
-def test_the_constants_are_the_medians_over_the_good_stopped_episodes(styles):
+def test_the_constants_are_measured_over_the_good_stopped_episodes(styles):
+    """b_c and k their medians, d* their mean (the rests are symmetric and flat)."""
     demos = styles["aggressive"]
     table = demos.episode_table()
     good = [t for t, (_, row) in zip(demos.trajectories(), table.iterrows(), strict=True)
@@ -39,7 +40,7 @@ def test_the_constants_are_the_medians_over_the_good_stopped_episodes(styles):
     assert 0 < len(good) < demos.n_episodes
     c = demo_constants(demos, "demos")
     assert c.comfortable_decel == np.median([peak_braking(t) for t in good])
-    assert c.d_star == np.median([stop_distance(t) for t in good])
+    assert c.d_star == pytest.approx(np.mean([stop_distance(t) for t in good]), abs=1e-12)
     assert c.cruise_share == np.median([cruise_ratio(t) for t in good])
     assert (c.sigma_v, c.sigma_d, c.g) == (2.0, 10.0, DEFAULT_REWARD_CONFIG.g)  # the others kept
     assert demo_constants(demos) is DEFAULT_REWARD_CONFIG  # fixed: the normal driver's
@@ -135,14 +136,16 @@ def test_an_unknown_constants_key_value_is_refused_before_any_stage(tmp_path):
     assert "[girl]: constants must be one of fixed, demos, got 'median'" in result.stderr
 
 
-def test_weighted_median_of_the_constants():
-    """`constants_of` with weights: each constant the smallest value whose cumulative weight reaches
-    half (multi-intent GIRL's responsibilities); zero weight drops an episode."""
+def test_weighted_constants():
+    """`constants_of` with weights: b_c and k the smallest value whose cumulative weight reaches half,
+    d* the weighted mean (multi-intent GIRL's responsibilities); zero weight drops an episode."""
     from irl.demo_constants import constants_of
 
     values = np.array([[1.5, 1.0, 0.90], [2.5, 3.0, 1.00], [3.5, 2.0, 0.95]])
     config = constants_of(values, np.array([0.0, 1.0, 1.0]))
-    assert (config.comfortable_decel, config.d_star, config.cruise_share) == (2.5, 2.0, 0.95)
+    assert (config.comfortable_decel, config.d_star, config.cruise_share) == (2.5, 2.5, 0.95)
     config = constants_of(values, np.array([3.0, 1.0, 1.0]))
-    assert (config.comfortable_decel, config.d_star, config.cruise_share) == (1.5, 1.0, 0.90)
+    assert (config.comfortable_decel, config.cruise_share) == (1.5, 0.90)
+    assert config.d_star == pytest.approx((3.0 + 3.0 + 2.0) / 5.0)
+    assert constants_of(values, np.zeros(3)) == constants_of(values)  # no weight left: unweighted
     assert constants_of(values) == constants_of(values, np.ones(3))
