@@ -32,7 +32,8 @@ conservative styles: bench/approach_profile.md), and `drawn`, `--drawn-per-case`
 (`irl.demos.sumo_drivers.draw_driver`, from a stream of their own): the style's population, on which
 the target is read (the demonstrations are that population; a preset is one driver of it).
 
-Writes bench/reward_test_roads.md and bench/reward_test_roads.csv.
+Writes bench/reward_test_roads.csv and a section on top of bench/reward_test_roads.md (the earlier
+sections kept below it).
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ reading's, each case's median of 20, is larger: 0.05–0.06 m (sd of the paired 
 bench/d_star_rests.py), the size of d*'s (the demonstrations' mean rest, `irl.demo_constants`)."""
 DEMOS = 150
 """Demonstrations per style and seed (the paper's 150, a fifth of them bad; `--episodes`)."""
+TITLE = "# The test of a recovered reward per style, on roads"
+"""bench/reward_test_roads.md's first line; each run's section goes below it, above the earlier ones."""
 SHARE = 1.0 / 3.0
 """The largest gap to its own style, as a share of the neighbour distance (issue 24)."""
 
@@ -238,14 +241,9 @@ def run_seed(
     return rows
 
 
-def write_report(
-    rows: list[dict],
-    command: str,
-    cases: list,
-    roads: int,
-    episodes: int,
-    drawn: int,
-) -> None:
+def write_report(rows: list[dict], command: str, cases: list, args, earlier: str, stop_s: tuple) -> None:
+    """bench/reward_test_roads.csv (this run's rows) and bench/reward_test_roads.md: this run's section
+    on top of the `earlier` ones (`earlier_sections`); `stop_s` (min, max) the cases' times to stop."""
     from apprentice.report.blocks import markdown_table
 
     table = pd.DataFrame(rows)
@@ -253,13 +251,14 @@ def write_report(
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                             cwd=ROOT).stdout.strip()  # fmt: skip
     lines = [
-        "# The test of a recovered reward per style, on roads",
+        TITLE,
         "",
-        f"`{command}` (commit {commit}, {time.strftime('%Y-%m-%d')}, 2 cores shared with other "
-        f"work). Each style's GIRL ω from its own {episodes} SUMO demonstrations on the 12 training "
-        "roads; "
-        f"its exact optimum and every style's SUMO driver on {len(cases)} unseen cases "
-        f"({roads} roads of configs/families/unseen.toml, seed 2, fair starts of 30–90 km/h). "
+        f"## A run of {time.strftime('%Y-%m-%d')}, commit {commit}",
+        "",
+        f"`{command}` (2 cores shared with other work). Each style's GIRL ω from its own "
+        f"{args.episodes} SUMO demonstrations on the 12 training roads; its exact optimum and every "
+        f"style's SUMO driver on {len(cases)} unseen cases ({args.roads} roads of "
+        "configs/families/unseen.toml, seed 2, fair starts of 30–90 km/h). "
         "Medians over the cases. b_c_ms2, d_star_m, cruise_share: the reward's constants (--constants "
         "demos: over the style's good stopped demonstrations, b_c and the cruise share their medians, "
         "d* their rests' mean, irl.demo_constants). "
@@ -269,7 +268,7 @@ def write_report(
         "",
         "Against `reference`: preset, the style's SUMO preset; middle, its drawn attributes at the "
         "middle of their draws (the centre of the drivers its demonstrations draw); drawn, "
-        f"{drawn} drivers per case drawn as its demonstrations draw theirs (medians and "
+        f"{args.drawn_per_case} drivers per case drawn as its demonstrations draw theirs (medians and "
         "spreads over drivers × cases). The target is read on `drawn`: a style's demonstrations are "
         "drawn drivers, one draw per episode, so its own style on the unseen cases is that population, "
         "not one driver of it.",
@@ -277,7 +276,8 @@ def write_report(
         "`statistic`: medians, the gaps and distances between the medians over the cases; paired, the "
         "median over the cases of the per-case difference (each style's drivers of a case at their "
         "median), so that roads of different lengths are not mixed (the cases' times to stop run from "
-        "50 to 79 s). The target is read on `drawn`, paired.",
+        f"{stop_s[0]:.0f} to {stop_s[1]:.0f} s, each case's drivers at their median). The target is "
+        "read on `drawn`, paired.",
         "",
     ]
     for (reference, statistic), part in table.groupby(["reference", "statistic"], sort=False):
@@ -287,8 +287,23 @@ def write_report(
             f"{reference}, {statistic}: " + count_line(part),
             "",
         ]
-    (HERE / "reward_test_roads.md").write_text("\n".join(lines))
+    (HERE / "reward_test_roads.md").write_text("\n".join(lines) + earlier)
     print("\n".join(lines))
+
+
+def earlier_sections(path: Path) -> str:
+    """The report's sections below its title (earlier runs and their discussion, kept under the new
+    run's); empty without a report."""
+    text = path.read_text() if path.is_file() else ""
+    return text.removeprefix(TITLE + "\n")
+
+
+def stop_times(references: dict, n_cases: int) -> tuple[float, float]:
+    """(min, max) s of the cases' times to stop over every reference and style, each case's drivers
+    at their median (`case_medians`)."""
+    times = pd.concat([case_medians(frame, n_cases)["time_to_stop_s"]
+                       for drivers in references.values() for frame in drivers.values()])  # fmt: skip
+    return float(times.min()), float(times.max())
 
 
 def count_line(table: pd.DataFrame) -> str:
@@ -331,6 +346,7 @@ def main() -> None:
                             constants=args.constants)  # fmt: skip
     cases = unseen_cases(args.roads, args.workers)
     command = " ".join(["python bench/reward_test_roads.py", *sys.argv[1:]])
+    earlier = earlier_sections(HERE / "reward_test_roads.md")
     rows = []
     with RolloutPool(args.workers) as pool:
         references = {  # the drivers draw nothing from the bench's seed: driven once
@@ -343,7 +359,7 @@ def main() -> None:
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
             rows += run_seed(seed, settings, cases, args.work, pool, grid, references, args)
-            write_report(rows, command, cases, args.roads, args.episodes, args.drawn_per_case)
+            write_report(rows, command, cases, args, earlier, stop_times(references, len(cases)))
 
 
 if __name__ == "__main__":
