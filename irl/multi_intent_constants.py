@@ -33,10 +33,11 @@ divided by the over-dispersion φ of the set under the pooled constants. Three l
   one set of constants for every intention, the pooled ones c₀ (every driver's responsibility 1):
   log p_ik = −½ L_i(ω⁰_k; c₀) / φ + log N(ĉ_i; c_k, diag s²), ω⁰_k = argmin_ω Σ_i z_ik L_i(ω; c₀).
   Ĵ_i(c) is a different random variable under each c, so `girl+constants` compares densities of
-  different data across intentions (measured: its K = 4 on seed 1 is all GIRL's gain, +22 in ℓ, the
-  Gaussian's +0.4); here both factors are densities of the same data (Ĵ_i(c₀), ĉ_i) under every
-  intention, a mixture likelihood proper to the quasi-likelihood's φ. ω⁰_k is the mixture's
-  parameter; the intention's reward is still ω_k, GIRL's under its own c_k on its members
+  different data across intentions (measured: its K = 5 on seeds 1 and 2; on seed 1 a fourth
+  intention gains GIRL's part +19.9 in ℓ, the Gaussian's +0.6, bench/multi_intent_ablation.md);
+  here both factors are densities of the same data (Ĵ_i(c₀), ĉ_i) under every intention, a
+  mixture likelihood proper to the quasi-likelihood's φ. ω⁰_k is the mixture's parameter; the
+  intention's reward is still ω_k, GIRL's under its own c_k on its members
   (bench/multi_intent_constants_girl_pooled_constants.md).
 
 The c_k step is a robust statistic, not the likelihood's argmax, so this is a generalised EM: ℓ is
