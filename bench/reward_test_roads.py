@@ -356,10 +356,11 @@ def main() -> None:
             }
             for ref in args.references
         }
+        stop_s = stop_times(references, len(cases))
         for seed in args.seeds:
             grid = PlannerGrid(d_step=args.d_step)
             rows += run_seed(seed, settings, cases, args.work, pool, grid, references, args)
-            write_report(rows, command, cases, args, earlier, stop_times(references, len(cases)))
+            write_report(rows, command, cases, args, earlier, stop_s)
 
 
 if __name__ == "__main__":

@@ -106,14 +106,15 @@ def constants_of(
     docstring), each episode weighted by `weights` (E,) ≥ 0 when given (the weighted median, the
     smallest value whose cumulative weight reaches half the total, and the weighted mean; multi-intent
     GIRL weights by responsibility, `irl.multi_intent_constants`)."""
+    skewed = values[:, [0, 2]]  # (E, 2): b_c's and k's columns, measured by their medians
     if weights is None or not np.sum(weights) > 0.0:  # no weight left (every z underflowed): unweighted
-        b_c, _, k = np.median(values, axis=0)  # (3,): one median per constant
+        b_c, k = np.median(skewed, axis=0)
         d_star = values[:, 1].mean()
     else:
-        order = np.argsort(values, axis=0)  # (E, 3)
+        order = np.argsort(skewed, axis=0)  # (E, 2)
         cumulative = np.cumsum(np.asarray(weights, dtype=float)[order], axis=0)
-        at = np.argmax(cumulative >= 0.5 * cumulative[-1], axis=0)  # (3,)
-        b_c, _, k = values[order[at, np.arange(3)], np.arange(3)]
+        at = np.argmax(cumulative >= 0.5 * cumulative[-1], axis=0)  # (2,)
+        b_c, k = skewed[order[at, [0, 1]], [0, 1]]
         d_star = np.average(values[:, 1], weights=weights)
     return replace(base, **dict(zip(MEASURED, map(float, (b_c, d_star, k)), strict=True)))
 
