@@ -60,6 +60,7 @@ import torch
 from torch import nn
 
 from agent.actor import N_FEATURES, DDPGPolicy, Layers
+from agent.ddpg_inputs import INPUTS, DDPGInputs
 from agent.ddpg_keep import KEEP_RULES, ActorAverage, Candidates, keep_by_validation
 from agent.ddpg_stop import best_episode, finished, solved_check, stop_reason
 from agent.ddpg_update import UPDATES, Learner
@@ -272,6 +273,10 @@ class DDPGConfig:
     """c, the bound on the smoothing noise ε (TD3's 0.5); used only where `target_noise` > 0."""
     policy_delay: int = 1
     """Critic steps per actor step and soft target update (TD3's delayed updates: 2); 1 is DDPG."""
+    inputs: str = "policy"
+    """The actor's and critic's inputs x(s) (`agent.ddpg_inputs.INPUTS`): `policy` the 9 policy features
+    φ(s); `policy+rules` φ with the quantities the map's rules are written in (the kinematic
+    deceleration to the next lower limit, v / v_lim, d_stop)."""
     update: str = "fast"
     """The update's code (`agent.ddpg_update.UPDATES`): `fast` (`agent.ddpg_fast`, private torch ops,
     falling back by itself where they fail) or `autograd` (the readable reference); the same numbers."""
@@ -297,6 +302,8 @@ class DDPGConfig:
             object.__setattr__(self, "learning_starts", self.memory_size)
         if not isinstance(self.twin_critics, bool):
             raise InputError(f"DDPG twin_critics must be true or false, got {self.twin_critics!r}")
+        if self.inputs not in INPUTS:
+            raise InputError(f"DDPG inputs must be one of {', '.join(INPUTS)}, got {self.inputs!r}")
         if self.update not in UPDATES:
             raise InputError(f"DDPG update must be one of {', '.join(UPDATES)}, got {self.update!r}")
         if self.gradient_steps != -1:
@@ -378,10 +385,17 @@ class DDPGConfig:
         of a success everywhere may be kept (`agent.ddpg_stop.best_episode`)."""
         return self.greedy_roads == "every"
 
+    @property
+    def input_map(self) -> DDPGInputs:
+        """The networks' input map x(s) (`inputs`)."""
+        return DDPGInputs(self.inputs)
+
     def greedy_settings(self) -> GreedySettings:
         """What the greedy evaluations need (`agent.greedy`)."""
         speeds = self.greedy_speeds or (self.initial_speed,)
-        return GreedySettings(self.seed, speeds, self.gamma, self.scenario, self.every_road)
+        return GreedySettings(
+            self.seed, speeds, self.gamma, self.scenario, self.every_road, self.input_map
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """The resolved fields as a plain dict (`config.json`)."""
@@ -402,7 +416,8 @@ def linear_layers(actor: nn.Sequential) -> Layers:
 
 
 class ReplayMemory:
-    """A FIFO ring of transitions (φ(s), a, R, φ(s′), discount), preallocated numpy arrays.
+    """A FIFO ring of transitions (x(s), a, R, x(s′), discount), preallocated numpy arrays: x the
+    networks' `width` inputs (`agent.ddpg_inputs`).
 
     R is the n-step reward sum and `discount` the factor on Q′(s′, μ′(s′)) in the target: γ^n, or 0
     when the episode terminated within the n steps.
@@ -410,12 +425,12 @@ class ReplayMemory:
 
     COLUMNS = ("obs", "action", "reward", "next_obs", "discount")
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, width: int = N_FEATURES) -> None:
         self.capacity = capacity
-        self.obs = np.zeros((capacity, N_FEATURES), dtype=np.float32)
+        self.obs = np.zeros((capacity, width), dtype=np.float32)
         self.action = np.zeros((capacity, 1), dtype=np.float32)
         self.reward = np.zeros((capacity, 1), dtype=np.float32)
-        self.next_obs = np.zeros((capacity, N_FEATURES), dtype=np.float32)
+        self.next_obs = np.zeros((capacity, width), dtype=np.float32)
         self.discount = np.zeros((capacity, 1), dtype=np.float32)
         self.size = 0
         self.index = 0
@@ -447,7 +462,7 @@ class ReplayMemory:
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, rng: np.random.Generator, batch_size: int) -> list[torch.Tensor]:
-        """A uniform minibatch (with replacement): tensors (N, 9), (N, 1), (N, 1), (N, 9), (N, 1).
+        """A uniform minibatch (with replacement): tensors (N, k), (N, 1), (N, 1), (N, k), (N, 1).
 
         They are buffers this memory reuses, overwritten by the next `sample` (an update per env step
         allocates nothing for its minibatch)."""
@@ -567,7 +582,7 @@ class TrainingState:
 
     def __init__(self, config: DDPGConfig) -> None:
         self.learner = Learner(config)
-        self.memory = ReplayMemory(config.memory_size)
+        self.memory = ReplayMemory(config.memory_size, config.input_map.width)
         children = np.random.SeedSequence(config.seed).spawn(2 + config.n_envs)
         self.rngs = [np.random.default_rng(child) for child in children]
         self.batch_rng, self.start_rng = self.rngs[1:3]
@@ -679,7 +694,7 @@ def _result(
     about = {**record, "episodes": episodes, "solved_episode": first, **kept, "stop_reason": reason}
     if run.best_actor is not None:
         run.learner.actor.load_state_dict(run.best_actor)
-    policy = DDPGPolicy.from_layers(linear_layers(run.learner.actor), about)
+    policy = DDPGPolicy.from_layers(linear_layers(run.learner.actor), about, config.inputs)
     policy.save(out / "ddpg_policy.pt")
     return DDPGResult(table, policy, first, reason)
 

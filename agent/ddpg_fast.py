@@ -21,8 +21,6 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
-from agent.actor import N_FEATURES
-
 if TYPE_CHECKING:
     from agent.ddpg_update import Learner
 
@@ -180,5 +178,5 @@ class FastUpdate:
         pedal = torch.tanh(actor_activations[-1])
         activations = forward(critic, torch.cat([obs, pedal], dim=1))
         _, grad_in = backward(critic, activations, self.actor_loss_grad, params=False, input_grad=True)
-        grad_pedal = torch.ops.aten.tanh_backward.default(grad_in[:, N_FEATURES:], pedal)
+        grad_pedal = torch.ops.aten.tanh_backward.default(grad_in[:, -1:], pedal)
         self.actor_adam.step(backward(actor, actor_activations, grad_pedal)[0])

@@ -178,7 +178,7 @@ def validate(
             chunk = actors[start : start + group]
             owner = np.repeat(np.arange(len(chunk)), len(road))
             tiled = (np.tile(road, len(chunk)), np.tile(speeds, len(chunk)))
-            done = drive_greedy(egos, chunk, owner, *tiled, seed, config.gamma)
+            done = drive_greedy(egos, chunk, owner, *tiled, seed, settings)
             runs += [done[k * len(road) : (k + 1) * len(road)] for k in range(len(chunk))]
     finally:
         egos.env.close()

@@ -44,8 +44,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from agent.actor import N_FEATURES
-
 if TYPE_CHECKING:
     from agent.ddpg import DDPGConfig
     from agent.ddpg_fast import FastUpdate
@@ -87,10 +85,11 @@ class Learner:
         """Networks of `config.hidden` seeded by `config.seed`; `config.update` picks the path."""
         with torch.random.fork_rng(devices=[]):  # seeded initialisation, torch's global state untouched
             torch.manual_seed(config.seed)
-            self.actor = mlp([N_FEATURES, *config.hidden, 1], squash=True)
-            self.critic = mlp([N_FEATURES + 1, *config.hidden, 1], squash=False)
+            width = config.input_map.width
+            self.actor = mlp([width, *config.hidden, 1], squash=True)
+            self.critic = mlp([width + 1, *config.hidden, 1], squash=False)
             if config.twin_critics:  # drawn after the others, which stay as without it
-                self.critic2 = mlp([N_FEATURES + 1, *config.hidden, 1], squash=False)
+                self.critic2 = mlp([width + 1, *config.hidden, 1], squash=False)
         self.critics = ["critic", "critic2"] if config.twin_critics else ["critic"]
         """The critics' attribute names (`critic2`: clipped double Q's, `DDPGConfig.twin_critics`)."""
         parts = ("", "_target", "_opt")
@@ -229,7 +228,8 @@ def _compare_paths(config: DDPGConfig) -> None:
     fast.fast = FastUpdate(fast)
     generator = torch.Generator().manual_seed(0)
     for _ in range(3):
-        batch = [torch.randn(16, k, generator=generator) for k in (N_FEATURES, 1, 1, N_FEATURES, 1)]
+        width = config.input_map.width
+        batch = [torch.randn(16, k, generator=generator) for k in (width, 1, 1, width, 1)]
         if fast.update(batch) != reference.update(batch):
             raise ArithmeticError("its loss differs from the autograd update's")
     mine, theirs = fast.state_dict(), reference.state_dict()

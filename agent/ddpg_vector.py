@@ -26,7 +26,6 @@ import numpy as np
 from agent.actor import Layers, actor_forward, actor_forward_batch
 from agent.ego_reward import RewardedEgos
 from agent.greedy import episode_road, episode_seed
-from irl.policy_features import single_state_features
 
 if TYPE_CHECKING:
     from agent.ddpg import DDPGConfig, TrainingState
@@ -34,7 +33,8 @@ if TYPE_CHECKING:
 
 @dataclass
 class EgoEpisode:
-    """One ego's training episode as it runs: its features φ(s), return, steps, and how it ended."""
+    """One ego's training episode as it runs: its inputs x(s) (`agent.ddpg_inputs`), return, steps,
+    and how it ended."""
 
     episode: int
     road: int
@@ -76,7 +76,7 @@ def _start_round(
         EgoEpisode(
             episode,
             int(road_of[i]),
-            single_state_features(obs[i]),
+            config.input_map.single(obs[i]),
             NStepWriter(run.memory, config.n_step, config.gamma),
             (float(info["state"][i, 3]), float(info["state"][i, 1])),
             i,
@@ -95,6 +95,7 @@ def training_round(
     actions = np.zeros((egos.env.num_envs, 1), dtype=np.float32)
     running = np.arange(len(ego))
     losses, since_update, vector_steps = [], 0, 0
+    inputs = config.input_map
     while running.size:
         ids = running.tolist()
         means = _actor_means(layers, [ego[i].phi for i in ids])
@@ -102,8 +103,8 @@ def training_round(
             actions[i, 0] = run.noise.sample(mean, run.noise_rngs[i])
         obs, rewards, terminated, truncated, info = egos.step(actions, running)
         for i in ids:
-            _record(ego[i], float(actions[i, 0]), obs[i], float(rewards[i]), config.gamma,
-                    (bool(terminated[i]), bool(truncated[i])), info)  # fmt: skip
+            _record(ego[i], float(actions[i, 0]), inputs.single(obs[i]), float(rewards[i]),
+                    config.gamma, (bool(terminated[i]), bool(truncated[i])), info)  # fmt: skip
         vector_steps += 1
         learning = run.memory.size >= config.learning_starts
         since_update = since_update + running.size if learning else 0  # steps since learning began
@@ -128,7 +129,7 @@ def training_round(
 
 
 def _actor_means(layers: Layers, phis: list[list[float]]) -> list[float]:
-    """μ(φ) of the running egos (M ≥ 1 rows of 9): one stacked forward pass for several egos, each
+    """μ(x) of the running egos (M ≥ 1 rows of k inputs): one stacked forward pass for several egos, each
     row exactly `actor_forward`'s (`actor_forward_batch`), which it is for one ego (cheaper there)."""
     if len(phis) == 1:
         return [actor_forward(layers, phis[0])]
@@ -138,14 +139,14 @@ def _actor_means(layers: Layers, phis: list[list[float]]) -> list[float]:
 def _record(
     ego: EgoEpisode,
     pedal: float,
-    obs: np.ndarray,
+    next_phi: list[float],
     reward: float,
     gamma: float,
     ends: tuple[bool, bool],
     info: dict[str, Any],
 ) -> None:
-    """One step of an ego's episode: its n-step transition, return, and end."""
-    next_phi = single_state_features(obs)
+    """One step of an ego's episode (the inputs x(s′) of its new state): its n-step transition,
+    return, and end."""
     terminated, truncated = ends
     ego.writer.add(ego.phi, pedal, reward, next_phi, terminated, truncated)
     ego.phi = next_phi

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from agent.actor import Layers, actor_forward_batch
+from agent.ddpg_inputs import DEFAULT_INPUTS, DDPGInputs
 from agent.ego_reward import RewardedEgos
-from irl.policy_features import batch_state_features
 from irl.reward import Reward
 from sumo_net.env import DEFAULT_SCENARIO
 from sumo_net.trajectory import Trajectory, success
@@ -34,6 +34,8 @@ class GreedySettings:
     every_road: bool = False
     """False: a check drives one road, the roads in turn (`episode_road`); True: every road from every
     start at once, so that checks compare the same cases (`DDPGConfig.greedy_roads`)."""
+    inputs: DDPGInputs = DEFAULT_INPUTS
+    """The actor's input map (`DDPGConfig.inputs`)."""
 
     def cases(self) -> int:
         """Greedy runs per check: the starts, times the roads with `every_road`."""
@@ -105,9 +107,8 @@ def _greedy_starts(
     )
     speeds = np.tile(settings.speeds, count // per_road)
     seed = episode_seed(settings.seed, episode, "greedy")
-    return drive_greedy(
-        egos, [layers], np.zeros(count, np.int64), road, speeds, seed, settings.gamma, first
-    )
+    owner = np.zeros(count, np.int64)
+    return drive_greedy(egos, [layers], owner, road, speeds, seed, settings, first)
 
 
 def drive_greedy(
@@ -117,13 +118,14 @@ def drive_greedy(
     road: np.ndarray,
     speeds: np.ndarray,
     seed: int,
-    gamma: float,
+    settings: GreedySettings,
     first: int = 0,
 ) -> list[dict[str, Any]]:
     """Drive egos `first`, `first + 1`, … at once without noise, ego `first + j` by the actor
     `actors[owner[j]]` (float64 layers) from the departure of road `road[j]` at `speeds[j]` (m/s), every
-    one reset with SUMO seed `seed`; each run's columns (`_verdict`), in the egos' order. The actors act
-    on all their egos as one batch (`actor_forward_batch`, each row exactly `actor_forward`'s)."""
+    one reset with SUMO seed `seed` (returns at `settings.gamma`, inputs `settings.inputs`); each run's
+    columns (`_verdict`), in the egos' order. The actors act on all their egos as one batch
+    (`actor_forward_batch`, each row exactly `actor_forward`'s)."""
     n, count = egos.env.num_envs, len(owner)
     index = np.arange(first, first + count)
     mask, all_roads, all_speeds = np.zeros(n, dtype=bool), np.zeros(n, np.int64), np.full(n, speeds[0])
@@ -139,7 +141,7 @@ def drive_greedy(
         for k, layers in enumerate(actors):
             mine = running[owner[running] == k]
             if mine.size:
-                pedal = actor_forward_batch(layers, batch_state_features(obs[first + mine]))
+                pedal = actor_forward_batch(layers, settings.inputs(obs[first + mine]))
                 actions[first + mine, 0] = pedal
                 for j, p in zip(mine.tolist(), pedal.tolist(), strict=True):
                     pedals[j].append(p)
@@ -150,7 +152,7 @@ def drive_greedy(
         done = terminated[first + running] | truncated[first + running]
         for j in running[done].tolist():
             ends[j] = (str(info["outcome"][first + j]), float(info["d_final"][first + j]))
-        discount *= gamma
+        discount *= settings.gamma
         running = running[~done]
     return [
         _verdict(states[j], pedals[j], float(returns[j]), ends[j], int(road[j])) for j in range(count)

@@ -134,7 +134,7 @@ def test_the_kept_actor_is_the_validations_best(two_roads, tmp_path, monkeypatch
             road,
             speeds,
             seed,
-            two_roads.gamma,
+            two_roads.greedy_settings(),
             2,
         )
     finally:

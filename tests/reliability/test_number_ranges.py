@@ -113,6 +113,7 @@ CONFIGS = {  # a config's text, the key its error must name
         '[ddpg]\nkeep = "validation"\ngreedy_roads = "every"',
         "keep",
     ),
+    "unknown DDPG inputs": ('[ddpg]\ninputs = "rules"', "inputs"),
     "negative DDPG noise floor": ("[ddpg]\nnoise_floor = -0.01", "noise_floor"),
     "DDPG noise floor above σ₀": ("[ddpg]\nnoise_floor = 0.2", "noise_floor"),
     "a 300-character run name": (f'[run]\nname = "{LONG_NAME}"', "name"),
