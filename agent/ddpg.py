@@ -275,8 +275,10 @@ class DDPGConfig:
     """Critic steps per actor step and soft target update (TD3's delayed updates: 2); 1 is DDPG."""
     inputs: str = "policy"
     """The actor's and critic's inputs x(s) (`agent.ddpg_inputs.INPUTS`): `policy` the 9 policy features
-    φ(s); `policy+rules` φ with the quantities the map's rules are written in (the kinematic
-    deceleration to the next lower limit, v / v_lim, d_stop)."""
+    φ(s); `policy+limit` φ with the kinematic deceleration to the next lower limit; `policy+rules` also
+    v / v_lim and d_stop. Neither is `make train`'s: on seeds 0–2 `policy+limit` drives 91.9 / 96.8 %
+    seen / unseen, 4.6 % below the optimum's return, against φ's 94.8 / 95.9 %, 6.5 % (seed 0 alone
+    4.0 % against 3.1 %: bench/reward_roads.md, "DDPG on the inputs of the rules")."""
     update: str = "fast"
     """The update's code (`agent.ddpg_update.UPDATES`): `fast` (`agent.ddpg_fast`, private torch ops,
     falling back by itself where they fail) or `autograd` (the readable reference); the same numbers."""

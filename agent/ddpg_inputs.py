@@ -2,19 +2,24 @@
 
 φ (`irl.policy_features`) is built so that a linear policy can imitate SUMO's IDM; it has the kinematic
 deceleration to the stop line but not the one to the next lower limit, where the optimum of a reward
-with `anticipation_linear` brakes at b_c once v reaches √(v_next² + 2 b_c d_next)
-(docs/reward.md#anticipation-of-a-lower-limit-ahead). `inputs = "policy+rules"` (`DDPGConfig.inputs`)
-appends the inputs that rule is written in (`RULE_NAMES`, `_rules`):
+with `anticipation_linear` (docs/reward.md#the-registry-of-reward-terms) brakes at b_c once v reaches
+√(v_next² + 2 b_c d_next). `inputs = "policy+limit"` (`DDPGConfig.inputs`) appends the deceleration that
+rule is written in; `policy+rules` also the speed's share of the limit and the distance to the stop line
+(`RULE_NAMES`, `_rules`):
 
     limit_deceleration = min((v² − v_next²)₊ / (2 max(d_next, 0.1 m)) / g, 2)   (g)
     speed_share        = v / v_lim                                              (1 at the limit)
     stop_distance      = min(d_stop, 300 m) / 100 m
 
-limit_deceleration is 0 unless the next limit is lower (v_next < v_lim), and 0 below it.
-
-(the last as the MLP expert's `d_stop_scaled`, `irl.mlp_policy.OBSERVED`). Each input is dimensionless
+limit_deceleration is 0 unless the next limit is lower (v_next < v_lim) and v above it, capped as φ's
+stop deceleration (`PolicyFeatureConfig.deceleration_cap`); stop_distance
+is the MLP expert's `d_stop_scaled` (`irl.mlp_policy.OBSERVED`). Each input is dimensionless
 and bounded. The single-state path (plain floats, the training's hot loop) and the batch path (numpy)
 run one formula of exact IEEE operations, so a batched episode equals the single one bit for bit.
+
+Neither set is `make train`'s: on configs/family_rules.toml `policy+limit` drives 100 / 100 % of seed
+0's seen / unseen cases but 4.0 % below the optimum's return (φ alone: 98.6 / 98.6 %, 3.1 %), and
+`policy+rules` 8.1 % below it (bench/reward_roads.md, "DDPG on the inputs of the rules").
 """
 
 from __future__ import annotations
@@ -35,32 +40,26 @@ from irl.policy_features import (
 from sumo_net.dynamics import G
 
 RULE_NAMES = ("limit_deceleration", "speed_share", "stop_distance")
-"""The inputs appended to φ by `policy+rules`, in order (`_rules`)."""
+"""The inputs appended to φ by `policy+rules` (by `policy+limit` the first), in order (`_rules`)."""
 
 INPUTS = {"policy": NAMES, "policy+limit": NAMES + RULE_NAMES[:1], "policy+rules": NAMES + RULE_NAMES}
 """`DDPGConfig.inputs`'s values → the names of the network's inputs, in order."""
 
-DECELERATION_CAP = 2.0
-"""Cap (g) of `limit_deceleration`, as φ's stop deceleration is capped (`PolicyFeatureConfig`)."""
 LIMIT_GAP = 0.1
 """Least distance (m) to the next limit in `limit_deceleration` (as φ's limit term's)."""
 STOP_SCALE = 100.0
 """Length scale (m) of `stop_distance`."""
 
 
-def _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, minimum, maximum, where) -> list:
-    """The `RULE_NAMES` inputs as a list, for floats or arrays (SI units in, dimensionless out)."""
-    closing = where(v_lim_next < v_lim, maximum(v * v - v_lim_next * v_lim_next, 0.0), 0.0)
+def _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, cap, minimum, maximum) -> list:
+    """The `RULE_NAMES` inputs as a list, for floats or arrays (n,) (SI units in, dimensionless out);
+    `cap` (g) bounds `limit_deceleration`. The lower-limit test multiplies by 1 or 0 (exact)."""
+    closing = maximum(v * v - v_lim_next * v_lim_next, 0.0) * (v_lim_next < v_lim)
     return [
-        minimum(closing / (2.0 * maximum(d_lim_next, LIMIT_GAP)) / G, DECELERATION_CAP),
+        minimum(closing / (2.0 * maximum(d_lim_next, LIMIT_GAP)) / G, cap),
         v / v_lim,
         minimum(d_stop, CAP) / STOP_SCALE,
     ]
-
-
-def _pick(condition: bool, if_true: float, if_false: float) -> float:
-    """`numpy.where` for one float."""
-    return if_true if condition else if_false
 
 
 @dataclass(frozen=True)
@@ -82,13 +81,14 @@ class DDPGInputs:
         """The actor's input size (the critic's is this plus the pedal)."""
         return len(self.names)
 
-    def single(self, obs) -> list[float]:
+    def single(self, obs: np.ndarray | list[float]) -> list[float]:
         """x(s) of one observation in `sumo_net.OBS_FIELDS` order, plain floats."""
         phi = single_state_features(obs, self.features)
         if self.name == "policy":
             return phi
         v, _, d_stop, v_lim, v_lim_next, d_lim_next = (float(x) for x in obs[:6])
-        rules = _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, min, max, _pick)
+        cap = self.features.deceleration_cap
+        rules = _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, cap, min, max)
         return phi + rules[: self.width - len(NAMES)]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
@@ -97,7 +97,8 @@ class DDPGInputs:
         if self.name == "policy":
             return phi
         v, _, d_stop, v_lim, v_lim_next, d_lim_next = np.asarray(obs, dtype=np.float64).T[:6]
-        rules = _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, np.minimum, np.maximum, np.where)
+        cap = self.features.deceleration_cap
+        rules = _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, cap, np.minimum, np.maximum)
         return np.column_stack([phi, *rules[: self.width - len(NAMES)]])
 
     @property
