@@ -2,9 +2,9 @@
 
 The labelled bound of `irl.multi_intent_constants`'s E-step, on bench/multi_intent.py's sets and cached
 rollouts (3 styles × 10 drivers × 10 episodes, seeds 0–2). With the true styles read here (never by the
-clustering), per style s: its constants c_s (the medians over its drivers' good stopped episodes,
-`irl.demo_constants.constants_of`) and its ω_s = argmin_ω Σ_{i ∈ s} L_i(ω; c_s) (the simplex grid).
-Then, per driver, the share of the 30 put in their own style by:
+clustering), per style s: its constants c_s (b_c and k the medians, d* the mean, over its drivers' good
+stopped episodes, `irl.demo_constants.constants_of`) and its ω_s = argmin_ω Σ_{i ∈ s} L_i(ω; c_s)
+(the simplex grid). Then, per driver, the share of the 30 put in their own style by:
 
 - `girl, own constants`: argmin_s L_i(ω_s; c_s) (the `girl` likelihood's E-step at the true answer);
 - `girl, fixed constants`: the same with every c_s the default `RewardConfig` (Σ-GIRL as shipped);

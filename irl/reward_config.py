@@ -28,7 +28,8 @@ class RewardConfig:
 
     d_star: float = 2.0
     """d*, ideal distance (m) to the stop line at rest: μ's second component (stop 2 m before it;
-    `[girl] constants = "demos"`: the demonstrations' median stop distance, `irl.demo_constants`)."""
+    `[girl] constants = "demos"`: the mean stop distance of the good stopped demonstrations,
+    `irl.demo_constants`)."""
     v_star: float = 0.0
     """v*, ideal speed (m/s) at the stop: μ's first component."""
     sigma_v: float = 2.0

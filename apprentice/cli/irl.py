@@ -253,7 +253,7 @@ def _add_fit(irl_commands) -> None:
         choices=list(CONSTANTS),
         default="fixed",
         help="the reward's b_c, d*, cruise share: fixed (the normal driver's) or measured from the "
-        "good demonstrations (medians of peak braking, stop distance, cruise/limit)",
+        "good demonstrations (medians of peak braking and cruise/limit, mean stop distance)",
     )
     fit.add_argument("--seed", type=in_range(SEED), default=0, help="seed of the rollouts and bootstrap")
     fit.add_argument(
