@@ -204,7 +204,7 @@ def pooled_gradients(
     ({column: fixed weight}) on `irl.multi_intent.rule_grid`."""
     q = len(terms_of(feature_set))
     grid = rule_grid(q, rules) if rules else simplex_grid(q)
-    free = q - len(rules) if rules else q - 1
+    free = q - len(rules) if rules else None  # None: the simplex's q − 1 (`Gradients.free`)
     unscaled = Gradients(units, feature_set, grid)
     _, drivers, _ = unscaled.of(unscaled.pooled)
     return Gradients(units, feature_set, grid, dispersion(drivers, grid), free=free)
