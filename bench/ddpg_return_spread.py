@@ -4,9 +4,10 @@
 reference run's reward (the same optimum: its mean discounted return on the seen cases, to 1e-9) differ
 only in DDPG's settings and seed. This table sorts their DDPG actors by the return gap (the optimum's
 mean return minus DDPG's, over the optimum's, on the seen cases both drove) and counts how many meet
-issue 24's DDPG targets: ≥ 95 % success on the seen and on the unseen family with no sign run, and a
-gap ≤ 3 %. Runs with the same DDPG return (to 1e-12) hold the same actor and count once. Reads the JSON
-only (no SUMO); writes bench/ddpg_return_spread.md.
+issue 24's two DDPG targets as `bench/reward_roads.py` judges them (`TARGETS`): ≥ 95 % success on the
+seen and on the unseen family with no sign run, and a gap within 3 %. Runs with the same DDPG return
+(to 1e-12) hold the same actor and count once. Reads the JSON only (no SUMO); writes
+bench/ddpg_return_spread.md.
 
     python bench/ddpg_return_spread.py [--reference runs/family_rules]
 """
@@ -28,16 +29,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from apprentice.report.blocks import markdown_table  # noqa: E402
+from bench.reward_roads import HERE, TARGETS  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-SUCCESS_TARGET, GAP_TARGET = 0.95, 0.03
-"""Issue 24's DDPG targets: success share on each family, return gap relative to the optimum's."""
+SUCCESS, GAP = (
+    "DDPG ≥ 95 % seen and unseen, no sign run",
+    "DDPG return within 3 % of the optimum's (seen)",
+)
+"""The names of issue 24's two DDPG targets in `TARGETS`."""
 
 
 def same_reward_runs(results: dict[str, dict], reference: str) -> pd.DataFrame:
     """The runs whose optimum scores the reference's seen return, one row per distinct DDPG actor
-    (columns: run, seen %, unseen %, ran stop, gap %, meets, and the other runs of the same actor),
-    sorted by the gap."""
+    (columns: run, seen %, unseen %, ran stop, gap %, the gap as a share, within the gap's target,
+    meets both targets, and the other runs of the same actor), sorted by the gap."""
     optimum = results[reference]["optimum_seen_return"]
     runs: dict[float, list[str]] = {}
     for run, numbers in results.items():
@@ -53,15 +57,16 @@ def actor_row(names: list[str], numbers: dict) -> dict:
     """One actor's runs (the first named, the rest listed), success shares (%), sign runs, return gap
     (%) and whether it meets every target."""
     seen, unseen = numbers["ddpg_seen_success"], numbers["ddpg_unseen_success"]
-    gap, ran = numbers["ddpg_return_gap_rel"], int(numbers["ddpg_ran_stop"])
-    success = min(seen, unseen) >= SUCCESS_TARGET and ran == 0
+    within = TARGETS[GAP](numbers)
     return {
         "run": names[0],
         "seen %": f"{100 * seen:.1f}",
         "unseen %": f"{100 * unseen:.1f}",
-        "ran stop": ran,
-        "gap %": f"{100 * gap:.2f}",
-        "meets": "yes" if success and gap <= GAP_TARGET else "no",
+        "ran stop": int(numbers["ddpg_ran_stop"]),
+        "gap %": f"{100 * numbers['ddpg_return_gap_rel']:.2f}",
+        "gap": numbers["ddpg_return_gap_rel"],
+        "within": within,
+        "meets": "yes" if within and TARGETS[SUCCESS](numbers) else "no",
         "same actor": ", ".join(names[1:]),
     }
 
@@ -69,9 +74,8 @@ def actor_row(names: list[str], numbers: dict) -> dict:
 def report(table: pd.DataFrame, reference: str, stamp: str) -> list[str]:
     """The markdown: the command and `stamp` (its commit and date), the gap's quartiles and the
     counts against the targets, the table."""
-    gaps = table["gap %"].astype(float).to_numpy()
-    low, quarter, median, upper = np.percentile(gaps, [0, 25, 50, 75])
-    within = int((gaps <= 100 * GAP_TARGET).sum())
+    low, quarter, median, upper = 100 * np.percentile(table["gap"], [0, 25, 50, 75])
+    shown = table.drop(columns=["gap", "within"])
     return [
         "# DDPG's return gap to the optimum on one reward, over its learner settings and seeds",
         "",
@@ -79,11 +83,12 @@ def report(table: pd.DataFrame, reference: str, stamp: str) -> list[str]:
         "bench/reward_roads.json; each run's setting is in its section of bench/reward_roads.md).",
         "",
         f"{len(table)} distinct DDPG actors on {reference}'s reward. Return gap: least {low:.2f} %, "
-        f"quartiles {quarter:.2f} / {median:.2f} / {upper:.2f} %; within {100 * GAP_TARGET:g} %: "
-        f"{within}; meeting every DDPG target (≥ {100 * SUCCESS_TARGET:g} % seen and unseen, no sign "
-        f"run, gap ≤ {100 * GAP_TARGET:g} %): {int((table['meets'] == 'yes').sum())}.",
+        f"quartiles {quarter:.2f} / {median:.2f} / {upper:.2f} %; "
+        f"within 3 %: {int(table['within'].sum())}; "
+        f"meeting both DDPG targets (≥ 95 % seen and unseen with no sign run, and the gap within 3 %): "
+        f"{int((table['meets'] == 'yes').sum())}.",
         "",
-        markdown_table(table),
+        markdown_table(shown),
         "",
     ]
 
@@ -93,8 +98,8 @@ def main() -> None:
     parser.add_argument("--reference", default="runs/family_rules", help="a run of reward_roads.json")
     args = parser.parse_args()
     results = json.loads((HERE / "reward_roads.json").read_text())
-    if args.reference not in results:
-        parser.error(f"bench/reward_roads.json: no run {args.reference!r}")
+    if math.isnan(results.get(args.reference, {}).get("ddpg_seen_return", math.nan)):
+        parser.error(f"bench/reward_roads.json: no run {args.reference!r} with DDPG and the optimum")
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     stamp = f"commit {commit.stdout.strip()}, {time.strftime('%Y-%m-%d', time.gmtime())}"
     lines = report(same_reward_runs(results, args.reference), args.reference, stamp)

@@ -4,8 +4,13 @@ gap, each judged against issue 24's DDPG targets."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+
+import pytest
 
 from bench.ddpg_return_spread import report, same_reward_runs
+from tests.helpers import ROOT
 
 
 def _numbers(optimum: float, ddpg: float, seen: float, unseen: float, ran: int) -> dict:
@@ -42,4 +47,15 @@ def test_the_report_counts_the_actors_within_the_gap_and_meeting_every_target():
     summary = report(same_reward_runs(RESULTS, "runs/ref"), "runs/ref", "commit abc, 2026-12-25")[4]
     assert summary.startswith("3 distinct DDPG actors on runs/ref's reward")
     assert "least 1.00 %" in summary and "within 3 %: 2;" in summary
-    assert summary.endswith("gap ≤ 3 %): 1.")
+    assert summary.endswith("the gap within 3 %): 1.")
+
+
+@pytest.mark.parametrize("reference", ["runs/none_such", "runs/fr_cbc"])  # fr_cbc: benched without DDPG
+def test_a_reference_without_ddpg_and_the_optimum_is_refused_in_one_line(reference):
+    before = (ROOT / "bench/ddpg_return_spread.md").read_bytes()
+    script = [sys.executable, "bench/ddpg_return_spread.py", "--reference", reference]
+    done = subprocess.run(script, cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.endswith(f"no run {reference!r} with DDPG and the optimum")
+    assert (ROOT / "bench/ddpg_return_spread.md").read_bytes() == before
