@@ -8,7 +8,7 @@ Torch is imported only to read or write the `.pt` file.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,12 +18,8 @@ import numpy as np
 from agent.ddpg_inputs import DDPGInputs, inputs_named
 from irl.mlp_forward import Layers, mlp_forward, mlp_forward_batch
 from irl.policy_features import DEFAULT_POLICY_FEATURES, FeatureBatching, PolicyFeatureConfig
-from irl.policy_features import NAMES as FEATURE_NAMES
 from sumo_net.errors import InputError
 from sumo_net.files import atomic_write
-
-N_FEATURES = len(FEATURE_NAMES)
-"""Size of φ(s), the actor's input with `inputs = "policy"` (`agent.ddpg_inputs`)."""
 
 
 def actor_forward(layers: Layers, phi: list[float] | np.ndarray) -> float:
@@ -66,7 +62,7 @@ class DDPGPolicy(FeatureBatching):
         return actor_forward(self._layers, self._inputs.single(obs))
 
     @property
-    def batch_features(self):  # type: ignore[override]
+    def batch_features(self) -> Callable[[np.ndarray], np.ndarray]:
         """The input map `act_features` takes: φ's (shared with other policies of φ) or x(s)'s."""
         return self._inputs.batch_map
 

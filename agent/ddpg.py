@@ -59,8 +59,8 @@ import pandas as pd
 import torch
 from torch import nn
 
-from agent.actor import N_FEATURES, DDPGPolicy, Layers
-from agent.ddpg_inputs import INPUTS, DDPGInputs
+from agent.actor import DDPGPolicy, Layers
+from agent.ddpg_inputs import DEFAULT_INPUTS, INPUTS, DDPGInputs
 from agent.ddpg_keep import KEEP_RULES, ActorAverage, Candidates, keep_by_validation
 from agent.ddpg_stop import best_episode, finished, solved_check, stop_reason
 from agent.ddpg_update import UPDATES, Learner
@@ -427,7 +427,7 @@ class ReplayMemory:
 
     COLUMNS = ("obs", "action", "reward", "next_obs", "discount")
 
-    def __init__(self, capacity: int, width: int = N_FEATURES) -> None:
+    def __init__(self, capacity: int, width: int = DEFAULT_INPUTS.width) -> None:
         self.capacity = capacity
         self.obs = np.zeros((capacity, width), dtype=np.float32)
         self.action = np.zeros((capacity, 1), dtype=np.float32)

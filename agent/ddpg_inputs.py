@@ -24,13 +24,15 @@ Neither set is `make train`'s: on configs/family_rules.toml `policy+limit` drive
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from irl.mlp_policy import CAP
+from irl.mlp_policy import CAP, OBSERVED
 from irl.policy_features import (
     DEFAULT_POLICY_FEATURES,
+    LEAST_GAP,
     NAMES,
     BatchFeatures,
     PolicyFeatureConfig,
@@ -45,18 +47,29 @@ RULE_NAMES = ("limit_deceleration", "speed_share", "stop_distance")
 INPUTS = {"policy": NAMES, "policy+limit": NAMES + RULE_NAMES[:1], "policy+rules": NAMES + RULE_NAMES}
 """`DDPGConfig.inputs`'s values → the names of the network's inputs, in order."""
 
-LIMIT_GAP = 0.1
-"""Least distance (m) to the next limit in `limit_deceleration` (as φ's limit term's)."""
-STOP_SCALE = 100.0
-"""Length scale (m) of `stop_distance`."""
+STOP_SCALE = {name: scale for name, _, scale in OBSERVED}["d_stop"]
+"""Length scale (m) of `stop_distance`: the MLP expert's, whose `d_stop_scaled` it is."""
+
+Value = float | np.ndarray
+"""A float (the single-state path) or an array (n,) (the batch path)."""
 
 
-def _rules(v, d_stop, v_lim, v_lim_next, d_lim_next, cap, minimum, maximum) -> list:
-    """The `RULE_NAMES` inputs as a list, for floats or arrays (n,) (SI units in, dimensionless out);
-    `cap` (g) bounds `limit_deceleration`. The lower-limit test multiplies by 1 or 0 (exact)."""
+def _rules(
+    v: Value,
+    d_stop: Value,
+    v_lim: Value,
+    v_lim_next: Value,
+    d_lim_next: Value,
+    cap: float,
+    minimum: Callable,
+    maximum: Callable,
+) -> list:
+    """The `RULE_NAMES` inputs as a list, for floats or arrays (n,) (SI units in: m/s, m; dimensionless
+    out); `cap` (g) bounds `limit_deceleration`; `minimum`, `maximum` are min / max or np.minimum /
+    np.maximum. The lower-limit test multiplies by 1 or 0 (exact)."""
     closing = maximum(v * v - v_lim_next * v_lim_next, 0.0) * (v_lim_next < v_lim)
     return [
-        minimum(closing / (2.0 * maximum(d_lim_next, LIMIT_GAP)) / G, cap),
+        minimum(closing / (2.0 * maximum(d_lim_next, LEAST_GAP)) / G, cap),
         v / v_lim,
         minimum(d_stop, CAP) / STOP_SCALE,
     ]
@@ -71,9 +84,11 @@ class DDPGInputs:
     name: str = "policy"
     """A key of `INPUTS`."""
     features: PolicyFeatureConfig = DEFAULT_POLICY_FEATURES
+    """The constants of φ (`irl.policy_features`)."""
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The network's input names, in order (`INPUTS`)."""
         return INPUTS[self.name]
 
     @property

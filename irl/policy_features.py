@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -42,6 +43,9 @@ NAMES = (
     "standstill",
 )
 """The 9 policy features, in order; each is defined in one line in `_features`."""
+LEAST_GAP = 0.1
+"""Least distance (m) to the stop line or the next limit in the IDM gap ratios (s*/s)²: s = 0 at the
+line would divide by 0."""
 
 
 @dataclass(frozen=True)
@@ -106,7 +110,7 @@ def _features(
     v0 = where(near_next, v_lim_next, v_lim)  # the desired speed, reading the road ahead
     ratio = v / v0
     above_next = (v > v_lim_next) & (v_lim_next < v_lim)  # above a lower limit ahead
-    limit_gap = maximum(d_lim_next, 0.1)
+    limit_gap = maximum(d_lim_next, LEAST_GAP)
     limit_term = where(
         above_next, minimum(power(_desired_gap(v, config) / limit_gap, 2), config.gap_ratio_cap), 0.0
     )
@@ -117,7 +121,7 @@ def _features(
         power(v / config.speed_scale, 3),  # drag: the pedal that holds v grows with v³
         (1.0 - power(minimum(ratio, 1.0), 4)) * drive * exp(-limit_term),  # IDM free 1 − (v/v0)^δ, δ = 4
         minimum(
-            power(_desired_gap(v, config) / maximum(d_stop, 0.1), 2), config.gap_ratio_cap
+            power(_desired_gap(v, config) / maximum(d_stop, LEAST_GAP), 2), config.gap_ratio_cap
         ),  # (s*/s)²
         minimum(v * v / (2.0 * stop_room) / G, config.deceleration_cap),  # v²/(2(d − s0)), in g
         exp(-d_stop / config.distance_scale),  # how near the stop line is
@@ -201,8 +205,9 @@ class FeatureBatching:
         return self.act_features(self.batch_features(obs), rngs)  # type: ignore[attr-defined]
 
     @property
-    def batch_features(self) -> BatchFeatures:
-        """The φ map `act_features` takes; policies with equal maps share φ in a batch."""
+    def batch_features(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The φ map `act_features` takes, observations (M, 6) → inputs (M, k), hashable: policies
+        with equal maps share φ in a batch."""
         return BatchFeatures(self.features)
 
 

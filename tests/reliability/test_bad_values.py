@@ -128,10 +128,11 @@ def test_policies_with_non_finite_parameters_are_refused(expert, tmp_path, name)
 
 
 def test_ddpg_policy_with_nan_weights_is_refused(tmp_path):
-    from agent.actor import N_FEATURES, DDPGPolicy
+    from agent.actor import DDPGPolicy
     from apprentice.learners import load_policy_file
+    from irl.policy_features import NAMES
 
-    weights = (np.full((4, N_FEATURES), 0.1), np.array([[0.2, np.nan, 0.1, 0.0]]))
+    weights = (np.full((4, len(NAMES)), 0.1), np.array([[0.2, np.nan, 0.1, 0.0]]))
     path = tmp_path / "ddpg.pt"
     DDPGPolicy(weights, (np.zeros(4), np.zeros(1))).save(path)
     with pytest.raises(InputError, match="not all finite") as caught:
