@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass, fields
@@ -387,9 +388,9 @@ class DDPGConfig:
         of a success everywhere may be kept (`agent.ddpg_stop.best_episode`)."""
         return self.greedy_roads == "every"
 
-    @property
+    @functools.cached_property
     def input_map(self) -> DDPGInputs:
-        """The networks' input map x(s) (`inputs`)."""
+        """The networks' input map x(s) (`inputs`), made once: the training loop reads it per step."""
         return DDPGInputs(self.inputs)
 
     def greedy_settings(self) -> GreedySettings:

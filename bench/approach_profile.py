@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -103,12 +104,11 @@ def joint_headway(trajectory, b_c: float) -> tuple[float, float]:
 def headway_line(tau: np.ndarray, limit: np.ndarray) -> tuple[float, float]:
     """The Theil–Sen line (Theil 1950, Sen 1968) of τ (E,) s over the limit the episode rests under
     (E,) m/s: its slope, the median over pairs with v_lim,e ≠ v_lim,f of (τ_e − τ_f) / (v_lim,e −
-    v_lim,f) (s per m/s, 0 without two limits), and its τ at `LINE_AT_MS`, median_e (τ_e − slope
-    (v_lim,e − 50 km/h)): robust to the few episodes far from the driver's plan."""
-    i, j = np.triu_indices(tau.size, k=1)
-    apart = np.abs(limit[i] - limit[j]) > 1e-6
-    i, j = i[apart], j[apart]
-    slope = float(np.median((tau[i] - tau[j]) / (limit[i] - limit[j]))) if i.size else 0.0
+    v_lim,f) (`scipy.stats.theilslopes`' slope; s per m/s, 0 without two limits), and its τ at
+    `LINE_AT_MS`, median_e (τ_e − slope (v_lim,e − 50 km/h)): robust to the few episodes far from
+    the driver's plan."""
+    two_limits = np.unique(limit).size > 1
+    slope = float(scipy.stats.theilslopes(tau, limit).slope) if two_limits else 0.0
     return slope, float(np.median(tau - slope * (limit - LINE_AT_MS)))
 
 

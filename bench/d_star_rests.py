@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -42,9 +43,8 @@ from bench.reward_test_roads import (  # noqa: E402
 
 
 def skew(x: np.ndarray) -> float:
-    """(E,) → the sample skewness m₃ / m₂^1.5 (1; 0 for a symmetric spread)."""
-    centred = x - x.mean()
-    return float((centred**3).mean() / (centred**2).mean() ** 1.5)
+    """(E,) → the sample skewness m₃ / m₂^1.5 (1; 0 for a symmetric spread; `scipy.stats.skew`)."""
+    return float(scipy.stats.skew(x))
 
 
 def population_rest(cases: list, style: str, population: int) -> float:

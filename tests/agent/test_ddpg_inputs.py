@@ -21,8 +21,8 @@ from irl.reward_features import PAPER_WEIGHTS
 from sumo_net import Case, RolloutPool
 from sumo_net.dynamics import G
 from sumo_net.errors import InputError
+from sumo_net.ranges import KMH
 
-KMH = 1 / 3.6
 PAPER_REWARD = Reward(np.array(PAPER_WEIGHTS), "paper")
 
 
